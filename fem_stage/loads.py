@@ -322,3 +322,22 @@ class Goda:
         front = PressureTerm(("seaward",), 2, (geo.base_z_m, swl, top), (c["p3_pa"], c["p1_pa"], p_top))
         uplift = PressureTerm(("base",), 0, (geo.seaward_x_m, geo.heel_x_m), (c["pu_pa"], 0.0))
         return [front, uplift]
+
+
+@dataclasses.dataclass(frozen=True)
+class UniformTraction:
+    """A uniform traction vector on facet groups (end shear of a beam, line-load tests).
+
+    Attributes:
+        groups: facet groups it acts on.
+        traction_pa: traction vector t [Pa], shape (3,); force on the structure = t * area.
+    """
+
+    groups: tuple[str, ...]
+    traction_pa: tuple[float, float, float]
+    name: str = "traction"
+    still_water_z_m: float | None = None
+
+    def kink_levels_z(self, base_z_m: float, top_z_m: float) -> tuple[float, ...]:
+        """No kinks."""
+        return ()

@@ -58,7 +58,7 @@ class StructureMesh:
 
 
 def _structure_bbox(mesh, cell_tags, tag) -> tuple[float, ...]:
-    nodes = np.unique(mesh.geometry.dofmap[cell_tags.find(tag)].ravel())
+    nodes = np.unique(mesh.geometry.dofmaps[0][cell_tags.find(tag)].ravel())
     if nodes.size:
         lo, hi = mesh.geometry.x[nodes].min(axis=0), mesh.geometry.x[nodes].max(axis=0)
     else:

@@ -73,7 +73,7 @@ def cell_results(sol: Solution) -> dict[str, np.ndarray]:
     mc = failure_math.mohr_coulomb_index(principal[:, 0], principal[:, 2], mat.tensile_strength_pa,
                                          mat.compressive_strength_pa)
     index = np.maximum(rankine, mc)
-    xg = mesh.geometry.x[mesh.geometry.dofmap[cells]]  # (n, 4, 3)
+    xg = mesh.geometry.x[mesh.geometry.dofmaps[0][cells]]  # (n, 4, 3)
     centroid = xg.mean(axis=1)
     e = xg[:, 1:, :] - xg[:, :1, :]
     volume = np.abs(np.einsum("ij,ij->i", e[:, 0], np.cross(e[:, 1], e[:, 2]))) / 6.0
@@ -124,7 +124,7 @@ def stability(sol: Solution, friction: float = 0.6, water_density_kg_m3: float =
     arm_u = geo.heel_x_m - x[0]
     for groups, p, where in sol.terms:
         tags = tuple(FACET_TAGS[gname] for gname in groups if gname in sol.smesh.facet_groups)
-        if not tags:
+        if not tags or where == "traction":
             continue
         if where == "exterior":
             meas = sol.ds()(tags)
@@ -269,7 +269,7 @@ def plot_failure(sol: Solution, res: dict, path: str | Path, y_section_m: float 
     mesh = sol.smesh.mesh
     bbox = sol.smesh.bbox
     y0 = 0.5 * (bbox[1] + bbox[4]) if y_section_m is None else y_section_m
-    xg = mesh.geometry.x[mesh.geometry.dofmap[res["cells"]]]
+    xg = mesh.geometry.x[mesh.geometry.dofmaps[0][res["cells"]]]
     cut = (xg[:, :, 1].min(axis=1) <= y0) & (xg[:, :, 1].max(axis=1) >= y0)
     parts = mesh.comm.gather((res["centroid"][cut], res["index"][cut], res["volume"][cut]), root=0)
     if mesh.comm.rank != 0:

@@ -45,7 +45,7 @@ from petsc4py import PETSc
 
 from fem_stage.errors import InputError
 from fem_stage.geometry import FACET_TAGS
-from fem_stage.loads import GRAVITY_M_S2, Geometry, PressureTerm
+from fem_stage.loads import GRAVITY_M_S2, Geometry, PressureTerm, UniformTraction
 from fem_stage.materials import C30, Material
 from fem_stage.mesh import StructureMesh
 from fem_stage.point_pressure import PointPressureLoad
@@ -169,11 +169,12 @@ class Solution:
         n = ufl.FacetNormal(self.smesh.mesh)
         out = np.zeros(3)
         for groups, p, where in self.terms:
-            if where != "exterior":
+            if where == "interior":
                 continue
             ds = self.ds()(tuple(FACET_TAGS[g] for g in groups if g in self.smesh.facet_groups))
             for i in range(3):
-                out[i] += self.assemble_scalar(-p * n[i] * ds)
+                t_i = p[i] if where == "traction" else -p * n[i]
+                out[i] += self.assemble_scalar(t_i * ds)
         return out
 
     def body_force(self) -> np.ndarray:
@@ -259,10 +260,12 @@ def _rhs(sol: Solution, v):
         g = ufl.as_vector((0.0, 0.0, -sol.options.gravity_m_s2))
         form = form + sol.rho * ufl.dot(g, v) * ufl.dx
     for groups, p, where in sol.terms:
-        if where != "exterior":
+        if where == "interior":
             continue  # pressure on a bonded interface acts equally on both sides: no net load
         tags = tuple(FACET_TAGS[g] for g in groups if g in sol.smesh.facet_groups)
-        if tags:
+        if tags and where == "traction":
+            form = form + ufl.dot(p, v) * sol.ds()(tags)
+        elif tags:
             form = form - p * ufl.dot(n, v) * sol.ds()(tags)
     return form
 
@@ -335,6 +338,9 @@ def solve(
     x = ufl.SpatialCoordinate(mesh)
     terms: list = []
     for load in loads:
+        if isinstance(load, UniformTraction):
+            terms.append((tuple(load.groups), ufl.as_vector(load.traction_pa), "traction"))
+            continue
         if isinstance(load, PointPressureLoad):
             load.check(geo)
             groups = tuple(g for g in load.groups if g not in interior)
@@ -369,7 +375,7 @@ def solve(
         bcs.append(dolfinx.fem.dirichletbc(np.zeros(3, dtype=PETSc.ScalarType), dofs, V))
     L = _rhs(sol, v)
     if L == 0:
-        L = ufl.dot(ufl.as_vector((0.0, 0.0, 0.0)), v) * ufl.dx
+        L = ufl.dot(ufl.as_vector((0.0, 0.0, 0.0)), v) * ufl.dx(domain=mesh)
 
     comm.Barrier()
     t0 = time.perf_counter()
