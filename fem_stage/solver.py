@@ -375,7 +375,7 @@ def solve(
         bcs.append(dolfinx.fem.dirichletbc(np.zeros(3, dtype=PETSc.ScalarType), dofs, V))
     L = _rhs(sol, v)
     if L == 0:
-        L = ufl.dot(ufl.as_vector((0.0, 0.0, 0.0)), v) * ufl.dx(domain=mesh)
+        L = ufl.dot(dolfinx.fem.Constant(mesh, np.zeros(3, dtype=PETSc.ScalarType)), v) * ufl.dx(domain=mesh)
 
     comm.Barrier()
     t0 = time.perf_counter()

@@ -27,7 +27,7 @@ def test_affine_patch_exact(degree):
     bc = dolfinx.fem.dirichletbc(g, dolfinx.fem.locate_dofs_topological(V, fdim, facets))
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
     a = ufl.inner(sol.sigma(u), ufl.sym(ufl.grad(v))) * ufl.dx(domain=sm.mesh)
-    L = ufl.dot(ufl.as_vector((0.0, 0.0, 0.0)), v) * ufl.dx(domain=sm.mesh)
+    L = ufl.dot(dolfinx.fem.Constant(sm.mesh, np.zeros(3)), v) * ufl.dx(domain=sm.mesh)
     problem = dolfinx.fem.petsc.LinearProblem(
         a, L, bcs=[bc], u=sol.u, petsc_options_prefix=f"patch{degree}_",
         petsc_options={"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"})
