@@ -1,0 +1,692 @@
+"""CPU backend of the DEM stage: numba ``prange`` loop shells around the scalar physics in ``*_math``.
+
+Every parallel loop is in gather form: iteration i writes only the rows it owns (sphere i, body i,
+element i), and whatever is summed per particle is summed in a fixed order (contacts sorted by the
+partner's global id, element contributions through a fixed transposed index). Results are therefore
+bitwise identical for any number of threads. Kernels do not allocate; capacities are checked by flags
+that the orchestrator reads after the launch. One compiled signature per kernel (all floats float64,
+all indices int64, flags uint8).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+# With the OpenMP threading layer an idle worker spins; on a shared or oversubscribed machine every
+# prange launch then waits for descheduled spinners (measured: 5 ms per launch instead of 15 us on
+# the 2-core CI box). Passive waiting fixes that; it must be set before the OpenMP runtime starts and
+# only applies if the user has not chosen a policy.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import numba
+import numpy as np
+from numba import prange
+
+from .. import contact_math, failure_math, qdem_math, rigid_math
+
+_jit_inline = numba.njit(inline="always", cache=True)
+_normal_force = _jit_inline(contact_math.normal_force)
+_tangential_stiffness = _jit_inline(contact_math.tangential_stiffness)
+_tangential_damping = _jit_inline(contact_math.tangential_damping)
+_coulomb_scale = _jit_inline(contact_math.coulomb_scale)
+_failure_index = _jit_inline(failure_math.failure_index)
+_principal_stresses = _jit_inline(failure_math.principal_stresses)
+_tetra_forces = _jit_inline(qdem_math.tetra_forces)
+_quat_rotate = _jit_inline(rigid_math.quat_rotate)
+_quat_rotate_inverse = _jit_inline(rigid_math.quat_rotate_inverse)
+_quat_multiply = _jit_inline(rigid_math.quat_multiply)
+_free_rotor_substep = _jit_inline(rigid_math.free_rotor_substep)
+_body_angular_momentum = _jit_inline(rigid_math.body_angular_momentum)
+_momentum_from_body_torque = _jit_inline(rigid_math.momentum_from_body_torque)
+_rotation_quaternion = _jit_inline(rigid_math.rotation_quaternion)
+
+# Body motion codes (one per body, never per sphere).
+FREE = 0
+FIXED = 1
+PRESCRIBED = 2
+ELASTIC = 3
+
+
+@numba.njit(parallel=True, cache=True)
+def compute_cell_index(position, active, origin, inv_cell, n_cx, n_cy, n_cz, cell_of):
+    """Cell of each active sphere (-1 when inactive).
+
+    Args:
+        position: sphere centres, shape (n, 3) [m].
+        active: 1 if the sphere takes part in contact, shape (n,) uint8.
+        origin: lower corner of the grid, shape (3,) [m].
+        inv_cell: 1 / cell edge [1/m].
+        n_cx, n_cy, n_cz: cells per axis.
+        cell_of: output cell index, shape (n,) int64.
+    """
+    for i in prange(position.shape[0]):
+        if active[i] == 0:
+            cell_of[i] = -1
+            continue
+        cx = min(max(int((position[i, 0] - origin[0]) * inv_cell), 0), n_cx - 1)
+        cy = min(max(int((position[i, 1] - origin[1]) * inv_cell), 0), n_cy - 1)
+        cz = min(max(int((position[i, 2] - origin[2]) * inv_cell), 0), n_cz - 1)
+        cell_of[i] = (cx * n_cy + cy) * n_cz + cz
+
+
+@numba.njit(cache=True)
+def sort_by_cell(cell_of, cell_start, sorted_index):
+    """Counting sort of the spheres by cell (stable: ascending global id inside a cell).
+
+    Args:
+        cell_of: cell of each sphere or -1, shape (n,) int64.
+        cell_start: output CSR offsets, shape (n_cells + 1,) int64.
+        sorted_index: output sphere ids grouped by cell, shape (n,) int64 (tail unused).
+    """
+    cell_start[:] = 0
+    for i in range(cell_of.shape[0]):
+        c = cell_of[i]
+        if c >= 0:
+            cell_start[c + 1] += 1
+    for c in range(cell_start.shape[0] - 1):
+        cell_start[c + 1] += cell_start[c]
+    fill = cell_start.copy()
+    for i in range(cell_of.shape[0]):
+        c = cell_of[i]
+        if c >= 0:
+            sorted_index[fill[c]] = i
+            fill[c] += 1
+
+
+@numba.njit(inline="always", cache=True)
+def _is_bonded(i, j, bond_ptr, bond_partner, bond_count):
+    for b in range(bond_ptr[i], bond_ptr[i + 1]):
+        if bond_partner[b] == j:
+            return bond_count[b] > 0
+    return False
+
+
+@numba.njit(parallel=True, cache=True)
+def compute_contact_forces(
+    position,
+    velocity,
+    omega,
+    radius,
+    inv_mass,
+    compliance,
+    shear_compliance,
+    body_id,
+    body_rigid,
+    active,
+    bond_ptr,
+    bond_partner,
+    bond_count,
+    cell_of,
+    cell_start,
+    sorted_index,
+    n_cx,
+    n_cy,
+    n_cz,
+    plane_point,
+    plane_normal,
+    law,
+    linear_stiffness,
+    damping,
+    stiffness_ratio,
+    friction,
+    dt,
+    hist_count_old,
+    hist_partner_old,
+    hist_xi_old,
+    hist_count_new,
+    hist_partner_new,
+    hist_xi_new,
+    force,
+    torque,
+    overflow,
+    max_overlap,
+    max_overlap_partner,
+):
+    """Contact force and torque on every sphere from its neighbours and the wall planes (gather form).
+
+    For sphere i the contacts are collected into ``hist_partner_new[i]`` (planes as ``-1 - p``), sorted
+    by partner id, and evaluated in that order; the tangential spring of each contact is carried over
+    from ``hist_*_old`` by partner id, rotated onto the current tangent plane (magnitude kept),
+    incremented by ``v_t dt`` and capped by Coulomb. Both spheres of a pair evaluate the same floating
+    point operations on exactly negated vectors, so their forces are exactly opposite and their springs
+    stay exactly opposite. Pairs in the same rigid body, or bonded in the same QDEM body, are skipped.
+
+    Args:
+        position, velocity, omega: sphere centres [m], centre velocities [m/s], angular velocities
+            [rad/s], shape (n, 3).
+        radius: [m], shape (n,).
+        inv_mass: inverse mass of the owning body (rigid) or particle (QDEM), 0 if fixed, (n,) [1/kg].
+        compliance: ``(1 - nu^2)/E`` [1/Pa], shape (n,).
+        shear_compliance: ``(2 - nu)/G`` [1/Pa], shape (n,).
+        body_id: owning body, shape (n,) int64; body_rigid: 1 if body b is rigid, shape (nb,) uint8.
+        active: 1 if sphere takes part in contact, shape (n,) uint8.
+        bond_ptr, bond_partner, bond_count: CSR of lattice bonds (intact quadruples per edge), int64.
+        cell_of, cell_start, sorted_index: cell list from ``sort_by_cell``; n_cx, n_cy, n_cz: grid.
+        plane_point, plane_normal: walls, shape (n_planes, 3); normals point into the free side.
+        law: 0 linear, 1 hertz; linear_stiffness [N/m]; damping zeta or alpha [-];
+        stiffness_ratio: k_t/k_n (linear) [-]; friction: mu [-]; dt: step of the spring increment [s].
+        hist_*_old: contact history of the previous evaluation; hist_*_new: output, shapes (n,),
+            (n, K), (n, K, 3) [m].
+        force, torque: output, shape (n, 3) [N], [N m] (torque about the sphere centre).
+        overflow: output 1 where more than K contacts were found, shape (n,) uint8.
+        max_overlap: output largest overlap / smaller radius, shape (n,); max_overlap_partner: its key.
+    """
+    n = position.shape[0]
+    capacity = hist_partner_new.shape[1]
+    n_planes = plane_point.shape[0]
+    for i in prange(n):
+        force[i, 0] = 0.0
+        force[i, 1] = 0.0
+        force[i, 2] = 0.0
+        torque[i, 0] = 0.0
+        torque[i, 1] = 0.0
+        torque[i, 2] = 0.0
+        overflow[i] = 0
+        max_overlap[i] = 0.0
+        max_overlap_partner[i] = 0
+        hist_count_new[i] = 0
+        if active[i] == 0:
+            continue
+        xi = position[i, 0]
+        yi = position[i, 1]
+        zi = position[i, 2]
+        ri = radius[i]
+        count = 0
+        # Candidates: planes first, then neighbour cells.
+        for p in range(n_planes):
+            gap = (
+                (xi - plane_point[p, 0]) * plane_normal[p, 0]
+                + (yi - plane_point[p, 1]) * plane_normal[p, 1]
+                + (zi - plane_point[p, 2]) * plane_normal[p, 2]
+            )
+            if gap < ri and inv_mass[i] > 0.0:
+                if count < capacity:
+                    hist_partner_new[i, count] = -1 - p
+                    count += 1
+                else:
+                    overflow[i] = 1
+        c = cell_of[i]
+        cz0 = c % n_cz
+        cy0 = (c // n_cz) % n_cy
+        cx0 = c // (n_cz * n_cy)
+        bi = body_id[i]
+        for cx in range(max(cx0 - 1, 0), min(cx0 + 2, n_cx)):
+            for cy in range(max(cy0 - 1, 0), min(cy0 + 2, n_cy)):
+                for cz in range(max(cz0 - 1, 0), min(cz0 + 2, n_cz)):
+                    cell = (cx * n_cy + cy) * n_cz + cz
+                    for s in range(cell_start[cell], cell_start[cell + 1]):
+                        j = sorted_index[s]
+                        if j == i:
+                            continue
+                        if inv_mass[i] + inv_mass[j] == 0.0:
+                            continue
+                        dx = position[j, 0] - xi
+                        dy = position[j, 1] - yi
+                        dz = position[j, 2] - zi
+                        reach = ri + radius[j]
+                        if dx * dx + dy * dy + dz * dz >= reach * reach:
+                            continue
+                        if body_id[j] == bi:
+                            if body_rigid[bi] == 1:
+                                continue
+                            if _is_bonded(i, j, bond_ptr, bond_partner, bond_count):
+                                continue
+                        if count < capacity:
+                            hist_partner_new[i, count] = j
+                            count += 1
+                        else:
+                            overflow[i] = 1
+        # Insertion sort by partner id: a summation order independent of cells and threads.
+        for a in range(1, count):
+            key = hist_partner_new[i, a]
+            b = a - 1
+            while b >= 0 and hist_partner_new[i, b] > key:
+                hist_partner_new[i, b + 1] = hist_partner_new[i, b]
+                b -= 1
+            hist_partner_new[i, b + 1] = key
+        hist_count_new[i] = count
+        old = 0
+        n_old = hist_count_old[i]
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        for a in range(count):
+            key = hist_partner_new[i, a]
+            if key < 0:
+                p = -1 - key
+                nx = -plane_normal[p, 0]
+                ny = -plane_normal[p, 1]
+                nz = -plane_normal[p, 2]
+                gap = (
+                    (xi - plane_point[p, 0]) * plane_normal[p, 0]
+                    + (yi - plane_point[p, 1]) * plane_normal[p, 1]
+                    + (zi - plane_point[p, 2]) * plane_normal[p, 2]
+                )
+                delta = ri - gap
+                rj = math.inf
+                r_star = ri
+                e_star = 1.0 / compliance[i]
+                g_star = 1.0 / shear_compliance[i]
+                m_star = 1.0 / inv_mass[i]
+                vjx = 0.0
+                vjy = 0.0
+                vjz = 0.0
+                smaller = ri
+            else:
+                j = key
+                dx = position[j, 0] - xi
+                dy = position[j, 1] - yi
+                dz = position[j, 2] - zi
+                dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+                nx = dx / dist
+                ny = dy / dist
+                nz = dz / dist
+                rj = radius[j]
+                delta = ri + rj - dist
+                r_star = ri * rj / (ri + rj)
+                e_star = 1.0 / (compliance[i] + compliance[j])
+                g_star = 1.0 / (shear_compliance[i] + shear_compliance[j])
+                m_star = 1.0 / (inv_mass[i] + inv_mass[j])
+                # Velocity of j's surface at the contact point: lever -(r_j - delta/2) n.
+                lj = -(rj - 0.5 * delta)
+                ljx = lj * nx
+                ljy = lj * ny
+                ljz = lj * nz
+                vjx = velocity[j, 0] + (omega[j, 1] * ljz - omega[j, 2] * ljy)
+                vjy = velocity[j, 1] + (omega[j, 2] * ljx - omega[j, 0] * ljz)
+                vjz = velocity[j, 2] + (omega[j, 0] * ljy - omega[j, 1] * ljx)
+                smaller = min(ri, rj)
+            if delta / smaller > max_overlap[i]:
+                max_overlap[i] = delta / smaller
+                max_overlap_partner[i] = key
+            li = ri - 0.5 * delta
+            lix = li * nx
+            liy = li * ny
+            liz = li * nz
+            vix = velocity[i, 0] + (omega[i, 1] * liz - omega[i, 2] * liy)
+            viy = velocity[i, 1] + (omega[i, 2] * lix - omega[i, 0] * liz)
+            viz = velocity[i, 2] + (omega[i, 0] * liy - omega[i, 1] * lix)
+            # Relative velocity of i's contact point with respect to j's.
+            ux = vix - vjx
+            uy = viy - vjy
+            uz = viz - vjz
+            delta_dot = ux * nx + uy * ny + uz * nz
+            f_n = _normal_force(law, delta, delta_dot, e_star, r_star, m_star, linear_stiffness, damping)
+            utx = ux - delta_dot * nx
+            uty = uy - delta_dot * ny
+            utz = uz - delta_dot * nz
+            # Spring from the previous evaluation (both lists sorted: a moving pointer).
+            while old < n_old and hist_partner_old[i, old] < key:
+                old += 1
+            sx = 0.0
+            sy = 0.0
+            sz = 0.0
+            if old < n_old and hist_partner_old[i, old] == key:
+                sx = hist_xi_old[i, old, 0]
+                sy = hist_xi_old[i, old, 1]
+                sz = hist_xi_old[i, old, 2]
+                # Rotate onto the current tangent plane, keeping the magnitude.
+                norm_old = math.sqrt(sx * sx + sy * sy + sz * sz)
+                sn = sx * nx + sy * ny + sz * nz
+                sx -= sn * nx
+                sy -= sn * ny
+                sz -= sn * nz
+                norm_new = math.sqrt(sx * sx + sy * sy + sz * sz)
+                if norm_new > 0.0:
+                    scale = norm_old / norm_new
+                    sx *= scale
+                    sy *= scale
+                    sz *= scale
+            sx += utx * dt
+            sy += uty * dt
+            sz += utz * dt
+            k_t = _tangential_stiffness(law, delta, g_star, r_star, linear_stiffness, stiffness_ratio)
+            c_t = _tangential_damping(law, delta, k_t, m_star, damping)
+            ftx = -k_t * sx - c_t * utx
+            fty = -k_t * sy - c_t * uty
+            ftz = -k_t * sz - c_t * utz
+            ft_norm = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
+            scale = _coulomb_scale(ft_norm, f_n, friction)
+            if scale < 1.0:
+                ftx *= scale
+                fty *= scale
+                ftz *= scale
+                # Sliding: the spring holds the Coulomb force.
+                if k_t > 0.0:
+                    sx = -ftx / k_t
+                    sy = -fty / k_t
+                    sz = -ftz / k_t
+            hist_xi_new[i, a, 0] = sx
+            hist_xi_new[i, a, 1] = sy
+            hist_xi_new[i, a, 2] = sz
+            # Force on i: normal repulsion along -n plus the tangential force.
+            cfx = -f_n * nx + ftx
+            cfy = -f_n * ny + fty
+            cfz = -f_n * nz + ftz
+            fx += cfx
+            fy += cfy
+            fz += cfz
+            tx += liy * cfz - liz * cfy
+            ty += liz * cfx - lix * cfz
+            tz += lix * cfy - liy * cfx
+        force[i, 0] = fx
+        force[i, 1] = fy
+        force[i, 2] = fz
+        torque[i, 0] = tx
+        torque[i, 1] = ty
+        torque[i, 2] = tz
+
+
+@numba.njit(parallel=True, cache=True)
+def reduce_body_loads(
+    body_sphere_ptr, body_sphere, position, contact_force, contact_torque, external_force,
+    body_position, body_force, body_torque,
+):
+    """Force and torque about the centre of mass of every rigid body, summed in sphere order.
+
+    ``F_g = sum_s (F_s + F_ext,s)``, ``tau_g = sum_s (x_s - x_g) x (F_s + F_ext,s) + T_s``.
+
+    Args:
+        body_sphere_ptr: CSR offsets of each body's spheres, shape (nb + 1,) int64 (empty for QDEM).
+        body_sphere: sphere ids, int64.
+        position: sphere centres, shape (n, 3) [m].
+        contact_force, contact_torque: per sphere, shape (n, 3) [N], [N m].
+        external_force: per sphere, shape (n, 3) [N] (applied at the sphere centre).
+        body_position: centres of mass, shape (nb, 3) [m].
+        body_force, body_torque: outputs, shape (nb, 3) [N], [N m].
+    """
+    for b in prange(body_position.shape[0]):
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        for k in range(body_sphere_ptr[b], body_sphere_ptr[b + 1]):
+            s = body_sphere[k]
+            sfx = contact_force[s, 0] + external_force[s, 0]
+            sfy = contact_force[s, 1] + external_force[s, 1]
+            sfz = contact_force[s, 2] + external_force[s, 2]
+            rx = position[s, 0] - body_position[b, 0]
+            ry = position[s, 1] - body_position[b, 1]
+            rz = position[s, 2] - body_position[b, 2]
+            fx += sfx
+            fy += sfy
+            fz += sfz
+            tx += ry * sfz - rz * sfy + contact_torque[s, 0]
+            ty += rz * sfx - rx * sfz + contact_torque[s, 1]
+            tz += rx * sfy - ry * sfx + contact_torque[s, 2]
+        body_force[b, 0] = fx
+        body_force[b, 1] = fy
+        body_force[b, 2] = fz
+        body_torque[b, 0] = tx
+        body_torque[b, 1] = ty
+        body_torque[b, 2] = tz
+
+
+@numba.njit(parallel=True, cache=True)
+def compute_element_forces(
+    position, velocity, tetrahedra, alive, dm_inv, volume, lam, mu, tau,
+    tensile_strength, compressive_strength, criterion, element_force, element_stress, failure,
+):
+    """Nodal forces, Cauchy stress and failure index of every intact quadruple.
+
+    Args:
+        position, velocity: particle state, shape (n, 3) [m], [m/s].
+        tetrahedra: particle ids, shape (ne, 4) int64; alive: 1 if intact, shape (ne,) uint8.
+        dm_inv: inverse rest edge matrices, shape (ne, 3, 3) [1/m]; volume: rest volumes (ne,) [m^3].
+        lam, mu: Lame constants, shape (ne,) [Pa]; tau: Kelvin-Voigt time, shape (ne,) [s].
+        tensile_strength, compressive_strength: f_t, f_c, shape (ne,) [Pa].
+        criterion: 0 Rankine, 1 Mohr-Coulomb, -1 none, shape (ne,) int64.
+        element_force: output, shape (ne, 4, 3) [N]; element_stress: output (ne, 6) [Pa];
+        failure: output failure index, shape (ne,) [-].
+    """
+    for e in prange(tetrahedra.shape[0]):
+        if alive[e] == 0:
+            for a in range(4):
+                element_force[e, a, 0] = 0.0
+                element_force[e, a, 1] = 0.0
+                element_force[e, a, 2] = 0.0
+            for a in range(6):
+                element_stress[e, a] = 0.0
+            failure[e] = 0.0
+            continue
+        stress = element_stress[e]
+        _tetra_forces(
+            position, velocity, tetrahedra[e], dm_inv[e], volume[e], lam[e], mu[e], tau[e],
+            element_force[e], stress,
+        )
+        if criterion[e] < 0:
+            failure[e] = 0.0
+        else:
+            s1, s2, s3 = _principal_stresses(
+                stress[0], stress[1], stress[2], stress[3], stress[4], stress[5]
+            )
+            failure[e] = _failure_index(
+                s1, s3, tensile_strength[e], compressive_strength[e], criterion[e]
+            )
+
+
+@numba.njit(parallel=True, cache=True)
+def gather_particle_forces(
+    particles, node_element_ptr, node_element_slot, alive, element_force, contact_force,
+    external_force, total_force,
+):
+    """Total force on every QDEM particle: contacts + external + its quadruples (fixed order).
+
+    Args:
+        particles: ids of QDEM particles, shape (nq,) int64.
+        node_element_ptr: CSR offsets per entry of ``particles``, shape (nq + 1,) int64.
+        node_element_slot: ``4 * element + local node`` entries, int64.
+        alive: element intact flags, shape (ne,) uint8.
+        element_force: shape (ne, 4, 3) [N].
+        contact_force, external_force: shape (n, 3) [N].
+        total_force: output, shape (n, 3) [N] (rows of QDEM particles only).
+    """
+    for k in prange(particles.shape[0]):
+        i = particles[k]
+        fx = contact_force[i, 0] + external_force[i, 0]
+        fy = contact_force[i, 1] + external_force[i, 1]
+        fz = contact_force[i, 2] + external_force[i, 2]
+        for m in range(node_element_ptr[k], node_element_ptr[k + 1]):
+            slot = node_element_slot[m]
+            e = slot // 4
+            if alive[e] == 0:
+                continue
+            a = slot - 4 * e
+            fx += element_force[e, a, 0]
+            fy += element_force[e, a, 1]
+            fz += element_force[e, a, 2]
+        total_force[i, 0] = fx
+        total_force[i, 1] = fy
+        total_force[i, 2] = fz
+
+
+@numba.njit(parallel=True, cache=True)
+def kick_particles(particles, fixed, total_force, mass, gravity, drag, dt_half, planar, velocity):
+    """Half kick of QDEM particles: ``v += (F/m + g - drag v) dt/2``.
+
+    Args:
+        particles: ids, shape (nq,) int64; fixed: 1 if held in place, shape (n,) uint8.
+        total_force: shape (n, 3) [N]; mass: shape (n,) [kg]; gravity: shape (3,) [m/s^2].
+        drag: mass-proportional damping rate [1/s] (0 for none); dt_half: [s].
+        planar: keep z velocity zero.
+        velocity: in/out, shape (n, 3) [m/s].
+    """
+    for k in prange(particles.shape[0]):
+        i = particles[k]
+        if fixed[i] == 1:
+            velocity[i, 0] = 0.0
+            velocity[i, 1] = 0.0
+            velocity[i, 2] = 0.0
+            continue
+        inv_m = 1.0 / mass[i]
+        for a in range(3):
+            velocity[i, a] += (total_force[i, a] * inv_m + gravity[a] - drag * velocity[i, a]) * dt_half
+        if planar:
+            velocity[i, 2] = 0.0
+
+
+@numba.njit(parallel=True, cache=True)
+def drift_particles(particles, fixed, velocity, dt, position):
+    """Drift of QDEM particles: ``x += v dt`` (fixed particles stay)."""
+    for k in prange(particles.shape[0]):
+        i = particles[k]
+        if fixed[i] == 1:
+            continue
+        position[i, 0] += velocity[i, 0] * dt
+        position[i, 1] += velocity[i, 1] * dt
+        position[i, 2] += velocity[i, 2] * dt
+
+
+@numba.njit(inline="always", cache=True)
+def _space_omega(q0, q1, q2, q3, p0, p1, p2, p3, ix, iy, iz):
+    lx, ly, lz = _body_angular_momentum((q0, q1, q2, q3), (p0, p1, p2, p3))
+    return _quat_rotate(q0, q1, q2, q3, lx / ix, ly / iy, lz / iz)
+
+
+@numba.njit(parallel=True, cache=True)
+def kick_bodies(
+    motion, body_force, body_torque, mass, inertia, inertia_z, gravity, dt_half, planar,
+    quaternion, momentum, velocity, omega,
+):
+    """Half kick of free rigid bodies: translation and quaternion momentum.
+
+    ``v += (F/m + g) dt/2``; ``p += dt/2 * 2 S(q) (0, R^T tau)`` (Miller et al. 2002). In planar mode the
+    z force and the x, y torques are dropped and ``omega_z += tau_z / I_zz dt/2``.
+
+    Args:
+        motion: body motion code, shape (nb,) int64 (only FREE bodies are kicked).
+        body_force, body_torque: shape (nb, 3) [N], [N m] (contacts + external, no gravity).
+        mass: [kg], inertia: principal moments (nb, 3) [kg m^2], inertia_z: I_zz about the COM in the
+            space frame (nb,) [kg m^2] (planar mode); gravity: (3,) [m/s^2]; dt_half [s]; planar.
+        quaternion, momentum: orientation and conjugate momentum, shape (nb, 4).
+        velocity, omega: in/out, shape (nb, 3) [m/s], [rad/s] (omega in the space frame).
+    """
+    for b in prange(motion.shape[0]):
+        if motion[b] != FREE:
+            continue
+        inv_m = 1.0 / mass[b]
+        for a in range(3):
+            velocity[b, a] += (body_force[b, a] * inv_m + gravity[a]) * dt_half
+        if planar:
+            velocity[b, 2] = 0.0
+            omega[b, 0] = 0.0
+            omega[b, 1] = 0.0
+            omega[b, 2] += body_torque[b, 2] / inertia_z[b] * dt_half
+            continue
+        q0 = quaternion[b, 0]
+        q1 = quaternion[b, 1]
+        q2 = quaternion[b, 2]
+        q3 = quaternion[b, 3]
+        tx, ty, tz = _quat_rotate_inverse(
+            q0, q1, q2, q3, body_torque[b, 0], body_torque[b, 1], body_torque[b, 2]
+        )
+        dp = _momentum_from_body_torque((q0, q1, q2, q3), tx, ty, tz)
+        for a in range(4):
+            momentum[b, a] += dt_half * dp[a]
+        wx, wy, wz = _space_omega(
+            q0, q1, q2, q3, momentum[b, 0], momentum[b, 1], momentum[b, 2], momentum[b, 3],
+            inertia[b, 0], inertia[b, 1], inertia[b, 2],
+        )
+        omega[b, 0] = wx
+        omega[b, 1] = wy
+        omega[b, 2] = wz
+
+
+@numba.njit(cache=True)
+def _rotate_body(b, kind, planar, dt, inertia, quaternion, momentum, omega):
+    # A called (not inlined) helper: numba's parfor array analysis cannot follow the re-bound
+    # quaternion tuples when this is inlined in the prange body.
+    q = (quaternion[b, 0], quaternion[b, 1], quaternion[b, 2], quaternion[b, 3])
+    if kind == PRESCRIBED or planar:
+        r = _rotation_quaternion(omega[b, 0], omega[b, 1], omega[b, 2], dt)
+        qr = _quat_multiply(r[0], r[1], r[2], r[3], q[0], q[1], q[2], q[3])
+        norm = math.sqrt(qr[0] * qr[0] + qr[1] * qr[1] + qr[2] * qr[2] + qr[3] * qr[3])
+        for a in range(4):
+            quaternion[b, a] = qr[a] / norm
+        return
+    p = (momentum[b, 0], momentum[b, 1], momentum[b, 2], momentum[b, 3])
+    half = 0.5 * dt
+    qa, pa = _free_rotor_substep(3, half, inertia[b, 2], q, p)
+    qb, pb = _free_rotor_substep(2, half, inertia[b, 1], qa, pa)
+    qc, pc = _free_rotor_substep(1, dt, inertia[b, 0], qb, pb)
+    qd, pd = _free_rotor_substep(2, half, inertia[b, 1], qc, pc)
+    qe, pe = _free_rotor_substep(3, half, inertia[b, 2], qd, pd)
+    for a in range(4):
+        quaternion[b, a] = qe[a]
+        momentum[b, a] = pe[a]
+    wx, wy, wz = _space_omega(
+        qe[0], qe[1], qe[2], qe[3], pe[0], pe[1], pe[2], pe[3], inertia[b, 0], inertia[b, 1],
+        inertia[b, 2],
+    )
+    omega[b, 0] = wx
+    omega[b, 1] = wy
+    omega[b, 2] = wz
+
+
+@numba.njit(parallel=True, cache=True)
+def drift_bodies(motion, inertia, dt, planar, position, quaternion, momentum, velocity, omega):
+    """Drift of rigid bodies: ``x += v dt`` and the rotation over dt.
+
+    Free bodies rotate by the NO_SQUISH splitting R3(h/2) R2(h/2) R1(h) R2(h/2) R3(h/2) (Miller et al.
+    2002, doi:10.1063/1.1473654), or about z in planar mode; prescribed bodies by the exact rotation
+    of their given space-frame omega; fixed and QDEM bodies do not move here.
+
+    Args:
+        motion: body motion codes, shape (nb,) int64.
+        inertia: principal moments, shape (nb, 3) [kg m^2].
+        dt: [s]; planar: rotation about z only.
+        position, quaternion, momentum, velocity, omega: body state (in/out).
+    """
+    for b in prange(motion.shape[0]):
+        kind = motion[b]
+        if kind == FIXED or kind == ELASTIC:
+            continue
+        for a in range(3):
+            position[b, a] += velocity[b, a] * dt
+        _rotate_body(b, kind, planar, dt, inertia, quaternion, momentum, omega)
+
+
+@numba.njit(parallel=True, cache=True)
+def update_body_spheres(
+    rigid_spheres, body_id, body_offset, body_position, body_quaternion, body_velocity, body_omega,
+    position, velocity, omega,
+):
+    """Sphere centres and velocities of rigid bodies: ``x_s = x_g + R r_s``, ``v_s = v_g + w x (x_s - x_g)``.
+
+    Args:
+        rigid_spheres: ids of spheres in rigid bodies, shape (nr,) int64.
+        body_id: owning body of each sphere, shape (n,) int64.
+        body_offset: sphere centre in the body principal frame, shape (n, 3) [m].
+        body_position, body_quaternion, body_velocity, body_omega: body state.
+        position, velocity, omega: outputs for the rigid spheres, shape (n, 3).
+    """
+    for k in prange(rigid_spheres.shape[0]):
+        s = rigid_spheres[k]
+        b = body_id[s]
+        rx, ry, rz = _quat_rotate(
+            body_quaternion[b, 0], body_quaternion[b, 1], body_quaternion[b, 2], body_quaternion[b, 3],
+            body_offset[s, 0], body_offset[s, 1], body_offset[s, 2],
+        )
+        wx = body_omega[b, 0]
+        wy = body_omega[b, 1]
+        wz = body_omega[b, 2]
+        position[s, 0] = body_position[b, 0] + rx
+        position[s, 1] = body_position[b, 1] + ry
+        position[s, 2] = body_position[b, 2] + rz
+        velocity[s, 0] = body_velocity[b, 0] + (wy * rz - wz * ry)
+        velocity[s, 1] = body_velocity[b, 1] + (wz * rx - wx * rz)
+        velocity[s, 2] = body_velocity[b, 2] + (wx * ry - wy * rx)
+        omega[s, 0] = wx
+        omega[s, 1] = wy
+        omega[s, 2] = wz
+
+
+def empty_int(n: int) -> np.ndarray:
+    """int64 zeros of length n (helper for callers that need typed empty arrays)."""
+    return np.zeros(n, dtype=np.int64)

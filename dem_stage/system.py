@@ -1,0 +1,949 @@
+"""``DemSystem``: the DEM stage orchestrator (rigid clumps, QDEM elastic bodies, walls, fracture).
+
+Build a system with ``add_sphere`` / ``add_clump`` / ``add_qdem_body`` / ``add_plane``; the first call
+to ``advance`` (or ``finalize``) validates everything once, allocates the structure-of-arrays state and
+then only launches kernels of ``backends.cpu``. Time integration is velocity Verlet (kick-drift-kick)
+for translation and the NO_SQUISH splitting for rotation (Miller et al. 2002,
+doi:10.1063/1.1473654); ``advance(dt_outer)`` takes as many equal sub-steps of at most ``stable_dt()``
+as needed (DEM is stiffer than the fluid it is coupled to).
+
+Interfaces used by the coupling (all SI, positions always 3-D):
+    position, velocity, radius, mass, body_id: per sphere (n, 3) / (n,); for clump spheres
+        ``velocity = v_g + omega x r``.
+    external_force: (n, 3) [N] the caller fills before ``advance``; applied to the owning rigid body
+        (force and torque about its centre of mass) or QDEM particle, then cleared.
+    body_position, body_velocity, body_quaternion, body_omega, body_mass, body_inertia: per body.
+    element_stress (ne, 6), element_failure_index (ne,), fragments().
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import contact_math, failure_math, qdem_math
+from .backends import cpu
+from .errors import InputError
+from .lattice import Lattice
+
+_MOTIONS = {"free": cpu.FREE, "fixed": cpu.FIXED, "prescribed": cpu.PRESCRIBED}
+
+
+@dataclass(frozen=True)
+class ContactModel:
+    """Contact parameters shared by all sphere pairs and walls.
+
+    Attributes:
+        law: "hertz" (Hertz-Mindlin with Tsuji damping) or "linear" (spring-dashpot).
+        restitution: normal coefficient of restitution e, 0 < e <= 1 [-].
+        friction: Coulomb coefficient mu >= 0 [-].
+        normal_stiffness: k_n of the linear law [N/m] (ignored by hertz).
+        tangential_stiffness_ratio: k_t/k_n of the linear law [-] (2/7 gives equal normal and
+            tangential frequencies for a rolling sphere).
+        reference_speed: largest expected impact speed, sets the Hertz stiffness in ``stable_dt`` [m/s].
+        history_capacity: initial contacts per sphere; grows automatically.
+    """
+
+    law: str = "hertz"
+    restitution: float = 0.5
+    friction: float = 0.5
+    normal_stiffness: float = 0.0
+    tangential_stiffness_ratio: float = 2.0 / 7.0
+    reference_speed: float = 1.0
+    history_capacity: int = 16
+
+
+@dataclass(frozen=True)
+class FailureCriterion:
+    """Quadruple failure criterion (same formulas as the FEM stage, see ``failure_math``).
+
+    Attributes:
+        name: "rankine" or "mohr_coulomb".
+        tensile_strength: f_t > 0 [Pa].
+        compressive_strength: f_c > 0 [Pa] (Mohr-Coulomb only).
+    """
+
+    name: str
+    tensile_strength: float
+    compressive_strength: float = math.inf
+
+
+@dataclass(frozen=True)
+class Fragment:
+    """A connected component of intact quadruples (or a loose particle) of a QDEM body.
+
+    Attributes:
+        body: body index; name: body name; particles: particle (sphere) ids, shape (k,).
+        mass [kg]; center: centre of mass (3,) [m]; velocity: mean velocity (3,) [m/s];
+        quadruples: number of intact quadruples in the fragment.
+    """
+
+    body: int
+    name: str
+    particles: np.ndarray
+    mass: float
+    center: np.ndarray
+    velocity: np.ndarray
+    quadruples: int
+
+
+@dataclass
+class _Body:
+    name: str
+    kind: int
+    centers: np.ndarray
+    radii: np.ndarray
+    sphere_mass: np.ndarray
+    mass: float
+    com: np.ndarray
+    principal: np.ndarray
+    axes: np.ndarray
+    velocity: np.ndarray
+    omega: np.ndarray
+    youngs_modulus: float
+    poisson_ratio: float
+    lattice: Lattice | None = None
+    density: float = 0.0
+    damping_time: float = 0.0
+    fixed_mask: np.ndarray | None = None
+    failure: FailureCriterion | None = None
+    extra: dict = field(default_factory=dict)
+
+
+def _vec3(value, what: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise InputError(f"{what} must be a finite 3-vector, got {value!r}")
+    return arr
+
+
+def _positive(value, what: str) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be a number > 0, got {value!r}") from None
+    if not (number > 0.0 and math.isfinite(number)):
+        raise InputError(f"{what} must be > 0, got {value!r}")
+    return number
+
+
+def _check_poisson(nu, what: str) -> float:
+    try:
+        number = float(nu)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be a number, got {nu!r}") from None
+    if not (-1.0 < number < 0.5):
+        raise InputError(f"{what} must satisfy -1 < nu < 0.5, got {nu!r}")
+    return number
+
+
+def _matrix_to_quaternion(m: np.ndarray) -> np.ndarray:
+    """Unit quaternion of a proper rotation matrix (Shepperd's method)."""
+    t = np.trace(m)
+    if t > 0:
+        s = math.sqrt(t + 1.0) * 2.0
+        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2.0
+        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+    elif m[1, 1] > m[2, 2]:
+        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2.0
+        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
+    else:
+        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2.0
+        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
+    q = np.array(q)
+    return q / np.linalg.norm(q)
+
+
+def quaternion_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix (body -> space) of a unit quaternion (q0, q1, q2, q3)."""
+    q0, q1, q2, q3 = q
+    return np.array(
+        [
+            [1 - 2 * (q2 * q2 + q3 * q3), 2 * (q1 * q2 - q0 * q3), 2 * (q1 * q3 + q0 * q2)],
+            [2 * (q1 * q2 + q0 * q3), 1 - 2 * (q1 * q1 + q3 * q3), 2 * (q2 * q3 - q0 * q1)],
+            [2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), 1 - 2 * (q1 * q1 + q2 * q2)],
+        ]
+    )
+
+
+def _quaternion_momentum(q: np.ndarray, body_l: np.ndarray) -> np.ndarray:
+    """p = 2 S(q) (0, L_body) (Miller et al. 2002)."""
+    q0, q1, q2, q3 = q
+    p1 = np.array([-q1, q0, q3, -q2])
+    p2 = np.array([-q2, -q3, q0, q1])
+    p3 = np.array([-q3, q2, -q1, q0])
+    return 2.0 * (body_l[0] * p1 + body_l[1] * p2 + body_l[2] * p3)
+
+
+class DemSystem:
+    """Spheres, rigid clumps, QDEM elastic bodies and wall planes advanced in time together.
+
+    Args:
+        contact: contact model shared by all pairs.
+        gravity: gravitational acceleration, shape (3,) [m/s^2].
+        planar: constrain every body to the x-y plane (no z translation, rotation about z only).
+        dt_safety: factor in ``dt = dt_safety * sqrt(m_min / k_max)`` [-].
+        particle_damping: mass-proportional drag on QDEM particles [1/s] (for quasi-static runs).
+        initial_overlap_tolerance: largest overlap between bodies at start, relative to the smaller
+            radius [-]; more is an input error.
+        dt: fixed sub-step [s] overriding the estimate (None: use the estimate).
+    """
+
+    def __init__(
+        self,
+        contact: ContactModel | None = None,
+        gravity=(0.0, 0.0, -9.81),
+        planar: bool = False,
+        dt_safety: float = 0.2,
+        particle_damping: float = 0.0,
+        initial_overlap_tolerance: float = 0.01,
+        dt: float | None = None,
+    ) -> None:
+        self.contact = contact if contact is not None else ContactModel()
+        self.gravity = _vec3(gravity, "gravity")
+        self.planar = bool(planar)
+        self.dt_safety = _positive(dt_safety, "dt_safety")
+        if not (particle_damping >= 0.0):
+            raise InputError(f"particle_damping must be >= 0, got {particle_damping!r}")
+        self.particle_damping = float(particle_damping)
+        self.initial_overlap_tolerance = float(initial_overlap_tolerance)
+        self._dt_fixed = None if dt is None else _positive(dt, "dt")
+        self._bodies: list[_Body] = []
+        self._planes: list[tuple[np.ndarray, np.ndarray, str]] = []
+        self._final = False
+        self.time = 0.0
+        self.steps = 0
+        self.fracture_events: list[tuple[float, int]] = []
+        self._check_contact()
+
+    # ------------------------------------------------------------------ building
+    def _check_contact(self) -> None:
+        c = self.contact
+        if c.law not in contact_math.CONTACT_LAWS:
+            raise InputError(f"contact.law must be 'linear' or 'hertz', got {c.law!r}")
+        if not (0.0 < c.restitution <= 1.0):
+            raise InputError(f"contact.restitution must be in (0, 1], got {c.restitution!r}")
+        if not (c.friction >= 0.0):
+            raise InputError(f"contact.friction must be >= 0, got {c.friction!r}")
+        if c.law == "linear":
+            _positive(c.normal_stiffness, "contact.normal_stiffness (linear law)")
+        if not (c.tangential_stiffness_ratio >= 0.0):
+            raise InputError(
+                f"contact.tangential_stiffness_ratio must be >= 0, got {c.tangential_stiffness_ratio!r}"
+            )
+        _positive(c.reference_speed, "contact.reference_speed")
+
+    def _require_open(self) -> None:
+        if self._final:
+            raise InputError("bodies and planes must be added before the first advance/finalize")
+
+    def add_plane(self, point, normal, name: str | None = None) -> int:
+        """Add a rigid wall plane.
+
+        Args:
+            point: a point of the plane, shape (3,) [m].
+            normal: normal pointing to the side where the spheres are, shape (3,).
+            name: label for messages.
+
+        Returns:
+            Plane index.
+        """
+        self._require_open()
+        label = name or f"plane {len(self._planes)}"
+        p = _vec3(point, f"{label}: point")
+        n = _vec3(normal, f"{label}: normal")
+        norm = np.linalg.norm(n)
+        if norm == 0.0:
+            raise InputError(f"{label}: normal must be non-zero, got {normal!r}")
+        self._planes.append((p, n / norm, label))
+        return len(self._planes) - 1
+
+    def add_sphere(self, center, radius: float, **kwargs) -> int:
+        """Add a single sphere as a rigid body; keyword arguments as in ``add_clump``."""
+        return self.add_clump(np.asarray([center], dtype=np.float64), [radius], **kwargs)
+
+    def add_clump(
+        self,
+        centers,
+        radii,
+        *,
+        density: float | None = None,
+        mass: float | None = None,
+        inertia=None,
+        center_of_mass=None,
+        velocity=(0.0, 0.0, 0.0),
+        omega=(0.0, 0.0, 0.0),
+        youngs_modulus: float = 1.0e9,
+        poisson_ratio: float = 0.3,
+        motion: str = "free",
+        name: str | None = None,
+    ) -> int:
+        """Add a rigid macro-particle body (clump) of spheres.
+
+        Mass and inertia are computed from the spheres (overlapping parts are counted once per sphere)
+        unless given: ``mass`` with ``density=None`` scales the sphere-based values; ``inertia``
+        (3, 3) [kg m^2] about ``center_of_mass`` in the space frame (e.g. from the body's true volume)
+        replaces them.
+
+        Args:
+            centers: sphere centres, shape (k, 3) [m]; radii: shape (k,) [m].
+            density: [kg/m^3]; mass: [kg] (one of the two).
+            inertia: optional inertia tensor about the centre of mass, shape (3, 3) [kg m^2].
+            center_of_mass: optional, shape (3,) [m] (default: from the spheres).
+            velocity: of the centre of mass, shape (3,) [m/s]; omega: space frame, shape (3,) [rad/s].
+            youngs_modulus, poisson_ratio: contact elasticity of the spheres [Pa], [-].
+            motion: "free", "fixed" or "prescribed" (velocity/omega imposed; set ``body_velocity`` /
+                ``body_omega`` between advances to change them).
+            name: body name for messages.
+
+        Returns:
+            Body index.
+        """
+        self._require_open()
+        label = name or f"body {len(self._bodies)}"
+        c = np.asarray(centers, dtype=np.float64)
+        r = np.asarray(radii, dtype=np.float64).reshape(-1)
+        if c.ndim != 2 or c.shape[1] != 3 or len(c) == 0 or len(r) != len(c):
+            raise InputError(f"{label}: centers must be (k, 3) with k radii, got {c.shape} and {r.shape}")
+        if not np.all(np.isfinite(c)):
+            raise InputError(f"{label}: sphere centres must be finite")
+        bad = np.flatnonzero(~(r > 0.0) | ~np.isfinite(r))
+        if len(bad):
+            raise InputError(f"{label}: sphere radius must be > 0, got {r[bad[0]]!r} (sphere {bad[0]})")
+        if motion not in _MOTIONS:
+            raise InputError(f"{label}: motion must be free, fixed or prescribed, got {motion!r}")
+        e_mod = _positive(youngs_modulus, f"{label}: youngs_modulus")
+        nu = _check_poisson(poisson_ratio, f"{label}: poisson_ratio")
+        volume = 4.0 / 3.0 * math.pi * r**3
+        if (density is None) == (mass is None):
+            raise InputError(f"{label}: give exactly one of density or mass")
+        if density is not None:
+            rho = _positive(density, f"{label}: density")
+            sphere_mass = rho * volume
+        else:
+            total = _positive(mass, f"{label}: mass")
+            sphere_mass = total * volume / volume.sum()
+        m = float(sphere_mass.sum())
+        com = (
+            _vec3(center_of_mass, f"{label}: center_of_mass")
+            if center_of_mass is not None
+            else (sphere_mass[:, None] * c).sum(axis=0) / m
+        )
+        if inertia is None:
+            d = c - com
+            tensor = np.zeros((3, 3))
+            for k in range(len(c)):
+                tensor += sphere_mass[k] * (
+                    0.4 * r[k] ** 2 * np.eye(3) + (d[k] @ d[k]) * np.eye(3) - np.outer(d[k], d[k])
+                )
+        else:
+            tensor = np.asarray(inertia, dtype=np.float64)
+            if tensor.shape != (3, 3) or not np.allclose(tensor, tensor.T, rtol=1e-10, atol=0.0):
+                raise InputError(f"{label}: inertia must be a symmetric (3, 3) tensor, got {inertia!r}")
+        principal, axes = np.linalg.eigh(0.5 * (tensor + tensor.T))
+        if not np.all(principal > 0.0):
+            raise InputError(f"{label}: inertia must be positive definite, got moments {principal}")
+        if np.linalg.det(axes) < 0.0:
+            axes[:, 2] = -axes[:, 2]
+        self._bodies.append(
+            _Body(
+                label, _MOTIONS[motion], c, r, sphere_mass, m, com, principal, axes,
+                _vec3(velocity, f"{label}: velocity"), _vec3(omega, f"{label}: omega"), e_mod, nu,
+                extra={"inertia_tensor": tensor},
+            )
+        )
+        return len(self._bodies) - 1
+
+    def add_qdem_body(
+        self,
+        lattice: Lattice,
+        *,
+        density: float,
+        youngs_modulus: float,
+        poisson_ratio: float,
+        damping_time: float = 0.0,
+        velocity=(0.0, 0.0, 0.0),
+        fixed=None,
+        failure: FailureCriterion | None = None,
+        name: str | None = None,
+    ) -> int:
+        """Add a QDEM elastic body (Nishiura, Sakaguchi & Aikawa 2017, doi:10.3390/ma10060615).
+
+        Args:
+            lattice: particles and quadruples (``lattice.box_lattice`` etc.); particle radius d/2.
+            density: [kg/m^3]; lumped masses are rho V_e / 4 per quadruple vertex.
+            youngs_modulus: E [Pa]; poisson_ratio: nu, -1 < nu < 0.5 [-].
+            damping_time: Kelvin-Voigt retardation time tau [s] (stress += tau * C : strain rate).
+            velocity: initial velocity of all particles, shape (3,) [m/s].
+            fixed: particles held in place: bool mask (n,) or a callable positions (n, 3) -> mask.
+            failure: failure criterion of the quadruples (None: unbreakable).
+            name: body name for messages.
+
+        Returns:
+            Body index.
+        """
+        self._require_open()
+        label = name or f"body {len(self._bodies)}"
+        if not isinstance(lattice, Lattice):
+            raise InputError(f"{label}: lattice must be a dem_stage.lattice.Lattice, got {type(lattice)}")
+        if len(lattice.positions) == 0 or len(lattice.tetrahedra) == 0:
+            raise InputError(f"{label}: the lattice is empty (0 particles or 0 quadruples)")
+        rho = _positive(density, f"{label}: density")
+        e_mod = _positive(youngs_modulus, f"{label}: youngs_modulus")
+        nu = _check_poisson(poisson_ratio, f"{label}: poisson_ratio")
+        if not (damping_time >= 0.0):
+            raise InputError(f"{label}: damping_time must be >= 0, got {damping_time!r}")
+        if failure is not None:
+            if failure.name not in failure_math.CRITERION_CODES:
+                raise InputError(f"{label}: failure criterion must be rankine or mohr_coulomb, got {failure.name!r}")
+            _positive(failure.tensile_strength, f"{label}: failure tensile_strength")
+            if failure.name == "mohr_coulomb":
+                _positive(failure.compressive_strength, f"{label}: failure compressive_strength")
+        pos = np.asarray(lattice.positions, dtype=np.float64)
+        tets = np.asarray(lattice.tetrahedra, dtype=np.int64)
+        x = pos[tets]
+        vol = np.einsum("ij,ij->i", x[:, 1] - x[:, 0], np.cross(x[:, 2] - x[:, 0], x[:, 3] - x[:, 0])) / 6.0
+        if np.any(vol <= 0.0):
+            raise InputError(f"{label}: lattice has {int(np.sum(vol <= 0))} inverted or flat quadruples")
+        sphere_mass = np.zeros(len(pos))
+        np.add.at(sphere_mass, tets.ravel(), np.repeat(rho * vol / 4.0, 4))
+        if np.any(sphere_mass <= 0.0):
+            raise InputError(f"{label}: lattice has particles in no quadruple (mass 0)")
+        if fixed is None:
+            mask = np.zeros(len(pos), dtype=bool)
+        elif callable(fixed):
+            mask = np.asarray(fixed(pos), dtype=bool)
+        else:
+            mask = np.asarray(fixed, dtype=bool)
+        if mask.shape != (len(pos),):
+            raise InputError(f"{label}: fixed mask must have shape ({len(pos)},), got {mask.shape}")
+        m = float(sphere_mass.sum())
+        self._bodies.append(
+            _Body(
+                label, cpu.ELASTIC, pos, np.full(len(pos), 0.5 * lattice.spacing), sphere_mass, m,
+                (sphere_mass[:, None] * pos).sum(axis=0) / m, np.ones(3), np.eye(3),
+                _vec3(velocity, f"{label}: velocity"), np.zeros(3), e_mod, nu, lattice, rho,
+                float(damping_time), mask, failure,
+                extra={"volume": vol},
+            )
+        )
+        return len(self._bodies) - 1
+
+    # ------------------------------------------------------------------ allocation
+    def finalize(self) -> None:
+        """Validate the whole input once, allocate the state and evaluate the initial forces."""
+        if self._final:
+            return
+        if not self._bodies:
+            raise InputError("the DEM system has no bodies")
+        bodies = self._bodies
+        nb = len(bodies)
+        counts = np.array([len(b.centers) for b in bodies])
+        first = np.concatenate([[0], np.cumsum(counts)])
+        n = int(first[-1])
+        self.n_spheres = n
+        self.n_bodies = nb
+        self.body_names = [b.name for b in bodies]
+        self.body_motion = np.array([b.kind for b in bodies], dtype=np.int64)
+        self.body_rigid = (self.body_motion != cpu.ELASTIC).astype(np.uint8)
+        self.body_id = np.repeat(np.arange(nb, dtype=np.int64), counts)
+        self.radius = np.concatenate([b.radii for b in bodies]).astype(np.float64)
+        self.mass = np.concatenate([b.sphere_mass for b in bodies]).astype(np.float64)
+        self.body_mass = np.array([b.mass for b in bodies])
+        self.body_inertia = np.array([b.principal for b in bodies])
+        self.body_position = np.array([b.com for b in bodies])
+        self.body_velocity = np.array([b.velocity for b in bodies])
+        self.body_omega = np.array([b.omega for b in bodies])
+        if self.planar:
+            self.body_velocity[:, 2] = 0.0
+            self.body_omega[:, :2] = 0.0
+        self.body_quaternion = np.zeros((nb, 4))
+        self.body_momentum = np.zeros((nb, 4))
+        self.body_inertia_z = np.ones(nb)
+        self.body_force = np.zeros((nb, 3))
+        self.body_torque = np.zeros((nb, 3))
+        self.position = np.zeros((n, 3))
+        self.velocity = np.zeros((n, 3))
+        self.omega = np.zeros((n, 3))
+        self.body_offset = np.zeros((n, 3))
+        self.fixed = np.zeros(n, dtype=np.uint8)
+        self.active = np.ones(n, dtype=np.uint8)
+        inv_body_mass = np.zeros(n)
+        e_mod = np.repeat([b.youngs_modulus for b in bodies], counts)
+        nu = np.repeat([b.poisson_ratio for b in bodies], counts)
+        shear = e_mod / (2.0 * (1.0 + nu))
+        self.compliance = (1.0 - nu**2) / e_mod
+        self.shear_compliance = (2.0 - nu) / shear
+        for k, b in enumerate(bodies):
+            sl = slice(first[k], first[k + 1])
+            if b.kind == cpu.ELASTIC:
+                self.position[sl] = b.centers
+                self.velocity[sl] = b.velocity
+                if self.planar:
+                    self.velocity[sl, 2] = 0.0
+                self.fixed[sl] = b.fixed_mask.astype(np.uint8)
+                inv_body_mass[sl] = np.where(b.fixed_mask, 0.0, 1.0 / b.sphere_mass)
+                self.active[sl] = b.lattice.surface.astype(np.uint8)
+                self.body_quaternion[k] = [1.0, 0.0, 0.0, 0.0]
+                continue
+            q = _matrix_to_quaternion(b.axes)
+            self.body_quaternion[k] = q
+            self.body_offset[sl] = (b.centers - b.com) @ b.axes
+            body_l = b.principal * (b.axes.T @ self.body_omega[k])
+            self.body_momentum[k] = _quaternion_momentum(q, body_l)
+            self.body_inertia_z[k] = float(b.extra["inertia_tensor"][2, 2])
+            inv_body_mass[sl] = 1.0 / b.mass if b.kind == cpu.FREE else 0.0
+        self.inv_mass = inv_body_mass
+        self.rigid_spheres = np.flatnonzero(self.body_rigid[self.body_id] == 1).astype(np.int64)
+        self.qdem_particles = np.flatnonzero(self.body_rigid[self.body_id] == 0).astype(np.int64)
+        rigid_ids = np.flatnonzero(self.body_rigid == 1)
+        ptr = np.zeros(nb + 1, dtype=np.int64)
+        ptr[1:] = np.cumsum(np.where(self.body_rigid == 1, counts, 0))
+        self.body_sphere_ptr = ptr
+        self.body_sphere = np.concatenate(
+            [np.arange(first[k], first[k + 1]) for k in rigid_ids] + [np.zeros(0, np.int64)]
+        ).astype(np.int64)
+        self._build_elements(bodies, first)
+        if self._planes:
+            self.plane_point = np.array([p[0] for p in self._planes])
+            self.plane_normal = np.array([p[1] for p in self._planes])
+        else:
+            self.plane_point = np.zeros((0, 3))
+            self.plane_normal = np.zeros((0, 3))
+        self.external_force = np.zeros((n, 3))
+        self.contact_force = np.zeros((n, 3))
+        self.contact_torque = np.zeros((n, 3))
+        self.total_force = np.zeros((n, 3))
+        self._cell_of = np.zeros(n, dtype=np.int64)
+        self._sorted = np.zeros(n, dtype=np.int64)
+        self._overflow = np.zeros(n, dtype=np.uint8)
+        self._max_overlap = np.zeros(n)
+        self._max_overlap_partner = np.zeros(n, dtype=np.int64)
+        self._allocate_history(max(int(self.contact.history_capacity), 1))
+        law = contact_math.CONTACT_LAWS[self.contact.law]
+        self._law = law
+        e = float(self.contact.restitution)
+        self._damping = (
+            contact_math.linear_damping_ratio(e) if law == contact_math.LINEAR else contact_math.tsuji_alpha(e)
+        )
+        cpu.update_body_spheres(
+            self.rigid_spheres, self.body_id, self.body_offset, self.body_position,
+            self.body_quaternion, self.body_velocity, self.body_omega,
+            self.position, self.velocity, self.omega,
+        )
+        self._final = True
+        self._dt_estimate = self._estimate_dt()
+        self._compute_forces(0.0)
+        self._check_initial_overlap()
+        self._assemble_loads()
+        self._update_elastic_summaries()
+
+    def _allocate_history(self, capacity: int) -> None:
+        n = self.n_spheres
+        self._hist = [
+            [np.zeros(n, np.int64), np.zeros((n, capacity), np.int64), np.zeros((n, capacity, 3))]
+            for _ in range(2)
+        ]
+
+    def _grow_history(self) -> None:
+        old_cap = self._hist[0][1].shape[1]
+        new_cap = 2 * old_cap
+        grown = []
+        for count, partner, xi in self._hist:
+            p = np.zeros((self.n_spheres, new_cap), np.int64)
+            x = np.zeros((self.n_spheres, new_cap, 3))
+            p[:, :old_cap] = partner
+            x[:, :old_cap] = xi
+            grown.append([count, p, x])
+        self._hist = grown
+
+    def _build_elements(self, bodies: list[_Body], first: np.ndarray) -> None:
+        tets, vols, lam, mu, tau, f_t, f_c, crit, owner = [], [], [], [], [], [], [], [], []
+        for k, b in enumerate(bodies):
+            if b.kind != cpu.ELASTIC:
+                continue
+            t = np.asarray(b.lattice.tetrahedra, dtype=np.int64) + first[k]
+            ne = len(t)
+            tets.append(t)
+            vols.append(b.extra["volume"])
+            la, m = qdem_math.lame_parameters(b.youngs_modulus, b.poisson_ratio)
+            lam.append(np.full(ne, la))
+            mu.append(np.full(ne, m))
+            tau.append(np.full(ne, b.damping_time))
+            if b.failure is None:
+                crit.append(np.full(ne, -1, np.int64))
+                f_t.append(np.ones(ne))
+                f_c.append(np.ones(ne))
+            else:
+                crit.append(np.full(ne, failure_math.CRITERION_CODES[b.failure.name], np.int64))
+                f_t.append(np.full(ne, float(b.failure.tensile_strength)))
+                f_c.append(np.full(ne, float(b.failure.compressive_strength)))
+            owner.append(np.full(ne, k, np.int64))
+        n = self.n_spheres
+        if tets:
+            self.tetrahedra = np.concatenate(tets)
+            self.element_volume = np.concatenate(vols)
+            self.element_lambda = np.concatenate(lam)
+            self.element_mu = np.concatenate(mu)
+            self.element_damping_time = np.concatenate(tau)
+            self.element_tensile_strength = np.concatenate(f_t)
+            self.element_compressive_strength = np.concatenate(f_c)
+            self.element_criterion = np.concatenate(crit)
+            self.element_body = np.concatenate(owner)
+        else:
+            self.tetrahedra = np.zeros((0, 4), np.int64)
+            self.element_volume = np.zeros(0)
+            self.element_lambda = np.zeros(0)
+            self.element_mu = np.zeros(0)
+            self.element_damping_time = np.zeros(0)
+            self.element_tensile_strength = np.zeros(0)
+            self.element_compressive_strength = np.zeros(0)
+            self.element_criterion = np.zeros(0, np.int64)
+            self.element_body = np.zeros(0, np.int64)
+        ne = len(self.tetrahedra)
+        x = self.position[self.tetrahedra]
+        dm = np.stack([x[:, 1] - x[:, 0], x[:, 2] - x[:, 0], x[:, 3] - x[:, 0]], axis=2)
+        self.element_dm_inv = np.linalg.inv(dm) if ne else np.zeros((0, 3, 3))
+        self.element_alive = np.ones(ne, dtype=np.uint8)
+        self.element_force = np.zeros((ne, 4, 3))
+        self.element_stress = np.zeros((ne, 6))
+        self.element_failure_index = np.zeros(ne)
+        # Transposed index node -> (element, local node), in ascending element order.
+        slots = np.arange(4 * ne, dtype=np.int64)
+        nodes = self.tetrahedra.ravel()
+        order = np.lexsort((slots, nodes))
+        local = np.full(n, -1, dtype=np.int64)
+        local[self.qdem_particles] = np.arange(len(self.qdem_particles))
+        per_node = np.bincount(local[nodes], minlength=len(self.qdem_particles)) if ne else np.zeros(
+            len(self.qdem_particles), np.int64
+        )
+        self.node_element_ptr = np.concatenate([[0], np.cumsum(per_node)]).astype(np.int64)
+        self.node_element_slot = slots[order].astype(np.int64)
+        # Bonds: lattice edges with the number of intact quadruples sharing them.
+        if ne:
+            pairs = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]])
+            a = self.tetrahedra[:, pairs[:, 0]].ravel()
+            b = self.tetrahedra[:, pairs[:, 1]].ravel()
+            directed = np.stack([np.concatenate([a, b]), np.concatenate([b, a])], axis=1)
+            uniq, cnt = np.unique(directed, axis=0, return_counts=True)
+        else:
+            uniq = np.zeros((0, 2), np.int64)
+            cnt = np.zeros(0, np.int64)
+        self.bond_partner = uniq[:, 1].astype(np.int64)
+        self.bond_count = cnt.astype(np.int64)
+        self.bond_ptr = np.concatenate([[0], np.cumsum(np.bincount(uniq[:, 0], minlength=n))]).astype(np.int64)
+
+    # ------------------------------------------------------------------ time step
+    def _estimate_dt(self) -> float:
+        movable = self.inv_mass > 0.0
+        m_eff = 1.0 / self.inv_mass[movable]
+        m_min = float(m_eff.min()) if m_eff.size else math.inf
+        dt = math.inf
+        if math.isfinite(m_min):
+            if self._law == contact_math.LINEAR:
+                k_max = self.contact.normal_stiffness * max(1.0, self.contact.tangential_stiffness_ratio)
+            else:
+                e_star = 1.0 / float(np.min(self.compliance))
+                r_ref = float(np.max(self.radius))
+                m_ref = float(m_eff.max())
+                v = self.contact.reference_speed
+                delta = (15.0 * m_ref * v * v / (16.0 * e_star * math.sqrt(r_ref))) ** 0.4
+                k_max = 2.0 * e_star * math.sqrt(r_ref * delta)
+            dt = self.dt_safety * math.sqrt(m_min / k_max)
+        if len(self.tetrahedra):
+            k_node = np.zeros(self.n_spheres)
+            grads = np.concatenate(
+                [-self.element_dm_inv.sum(axis=1)[:, None, :], self.element_dm_inv], axis=1
+            )  # (ne, 4, 3): gradients of the four shape functions
+            k_el = (self.element_volume * (self.element_lambda + 2.0 * self.element_mu))[:, None] * np.sum(
+                grads**2, axis=2
+            )
+            np.add.at(k_node, self.tetrahedra.ravel(), k_el.ravel())
+            free = self.qdem_particles[self.fixed[self.qdem_particles] == 0]
+            if free.size:
+                omega = np.sqrt(k_node[free] / self.mass[free])
+                tau = np.zeros(self.n_spheres)
+                np.maximum.at(tau, self.tetrahedra.ravel(), np.repeat(self.element_damping_time, 4))
+                zeta = 0.5 * tau[free] * omega
+                dt_el = np.min(self.dt_safety * (np.sqrt(1.0 + zeta**2) - zeta) / omega)
+                dt = min(dt, float(dt_el))
+        if not math.isfinite(dt):
+            dt = 1.0
+        return dt
+
+    def stable_dt(self) -> float:
+        """DEM sub-step [s]: ``dt_safety * sqrt(m_min / k_max)`` over contacts and quadruples."""
+        self.finalize()
+        return self._dt_fixed if self._dt_fixed is not None else self._dt_estimate
+
+    # ------------------------------------------------------------------ kernels
+    def _build_cells(self) -> tuple[int, int, int, np.ndarray]:
+        act = self.active.astype(bool)
+        if not np.any(act):
+            self._cell_of[:] = -1
+            self._cell_start = np.zeros(2, np.int64)
+            return 1, 1, 1, np.zeros(3)
+        pos = self.position[act]
+        if not np.all(np.isfinite(pos)):
+            raise FloatingPointError(f"DEM: non-finite sphere position at t = {self.time:.6g} s")
+        lo = pos.min(axis=0)
+        hi = pos.max(axis=0)
+        cell = 2.0 * float(np.max(self.radius[act]))
+        extent = hi - lo
+        # Cap the grid at a few cells per sphere (scattered spheres would otherwise blow it up).
+        limit = 4 * len(pos) + 64
+        while np.prod(np.floor(extent / cell) + 1) > limit:
+            cell *= 1.5
+        dims = (np.floor(extent / cell) + 1).astype(np.int64)
+        cpu.compute_cell_index(
+            self.position, self.active, lo, 1.0 / cell, int(dims[0]), int(dims[1]), int(dims[2]),
+            self._cell_of,
+        )
+        self._cell_start = np.zeros(int(np.prod(dims)) + 1, np.int64)
+        cpu.sort_by_cell(self._cell_of, self._cell_start, self._sorted)
+        return int(dims[0]), int(dims[1]), int(dims[2]), lo
+
+    def _compute_forces(self, dt_spring: float) -> None:
+        """Contacts (with history update) and quadruple forces at the current state."""
+        nx, ny, nz, _ = self._build_cells()
+        while True:
+            old, new = self._hist[0], self._hist[1]
+            cpu.compute_contact_forces(
+                self.position, self.velocity, self.omega, self.radius, self.inv_mass, self.compliance,
+                self.shear_compliance, self.body_id, self.body_rigid, self.active, self.bond_ptr,
+                self.bond_partner, self.bond_count, self._cell_of, self._cell_start, self._sorted,
+                nx, ny, nz, self.plane_point, self.plane_normal, self._law,
+                float(self.contact.normal_stiffness), float(self._damping),
+                float(self.contact.tangential_stiffness_ratio), float(self.contact.friction),
+                float(dt_spring), old[0], old[1], old[2], new[0], new[1], new[2],
+                self.contact_force, self.contact_torque, self._overflow, self._max_overlap,
+                self._max_overlap_partner,
+            )
+            if not np.any(self._overflow):
+                break
+            self._grow_history()
+        self._hist = [new, old]
+        if len(self.tetrahedra):
+            cpu.compute_element_forces(
+                self.position, self.velocity, self.tetrahedra, self.element_alive, self.element_dm_inv,
+                self.element_volume, self.element_lambda, self.element_mu, self.element_damping_time,
+                self.element_tensile_strength, self.element_compressive_strength,
+                self.element_criterion, self.element_force, self.element_stress,
+                self.element_failure_index,
+            )
+
+    def _assemble_loads(self) -> None:
+        """Per-body force/torque and per-particle totals, including the current external force."""
+        cpu.reduce_body_loads(
+            self.body_sphere_ptr, self.body_sphere, self.position, self.contact_force,
+            self.contact_torque, self.external_force, self.body_position, self.body_force,
+            self.body_torque,
+        )
+        if self.qdem_particles.size:
+            cpu.gather_particle_forces(
+                self.qdem_particles, self.node_element_ptr, self.node_element_slot,
+                self.element_alive, self.element_force, self.contact_force, self.external_force,
+                self.total_force,
+            )
+
+    def _kick(self, dt_half: float) -> None:
+        cpu.kick_bodies(
+            self.body_motion, self.body_force, self.body_torque, self.body_mass, self.body_inertia,
+            self.body_inertia_z, self.gravity, dt_half, self.planar, self.body_quaternion,
+            self.body_momentum, self.body_velocity, self.body_omega,
+        )
+        if self.qdem_particles.size:
+            cpu.kick_particles(
+                self.qdem_particles, self.fixed, self.total_force, self.mass, self.gravity,
+                self.particle_damping, dt_half, self.planar, self.velocity,
+            )
+
+    def _sync_spheres(self) -> None:
+        cpu.update_body_spheres(
+            self.rigid_spheres, self.body_id, self.body_offset, self.body_position,
+            self.body_quaternion, self.body_velocity, self.body_omega,
+            self.position, self.velocity, self.omega,
+        )
+
+    def _substep(self, dt: float) -> None:
+        if self._stale:
+            # Quadruples were removed after the last evaluation: their forces must not act again.
+            self._compute_forces(0.0)
+            self._assemble_loads()
+            self._stale = False
+        self._kick(0.5 * dt)
+        cpu.drift_bodies(
+            self.body_motion, self.body_inertia, dt, self.planar, self.body_position,
+            self.body_quaternion, self.body_momentum, self.body_velocity, self.body_omega,
+        )
+        if self.qdem_particles.size:
+            cpu.drift_particles(self.qdem_particles, self.fixed, self.velocity, dt, self.position)
+        self._sync_spheres()
+        self._compute_forces(dt)
+        self._assemble_loads()
+        self._kick(0.5 * dt)
+        self._sync_spheres()
+        self.time += dt
+        self.steps += 1
+        if self._has_failure and len(self.tetrahedra):
+            failed = np.flatnonzero((self.element_alive == 1) & (self.element_failure_index >= 1.0))
+            if failed.size:
+                self._remove_elements(failed)
+
+    def advance(self, dt_outer: float) -> int:
+        """Advance by ``dt_outer`` in equal sub-steps of at most ``stable_dt()``.
+
+        The external force is held constant over the interval and cleared at the end.
+
+        Args:
+            dt_outer: interval [s], > 0.
+
+        Returns:
+            Number of sub-steps taken.
+        """
+        self.finalize()
+        dt_outer = _positive(dt_outer, "advance: dt_outer")
+        n_sub = max(1, math.ceil(dt_outer / self.stable_dt() * (1.0 - 1e-12)))
+        dt = dt_outer / n_sub
+        if not np.all(np.isfinite(self.external_force)):
+            raise InputError("external_force contains non-finite values")
+        self._assemble_loads()
+        for _ in range(n_sub):
+            self._substep(dt)
+        self.external_force[:] = 0.0
+        self._assemble_loads()
+        self._update_elastic_summaries()
+        return n_sub
+
+    def compute_forces(self) -> None:
+        """Re-evaluate contacts, quadruple stresses and loads at the current state (no time step).
+
+        Use after editing ``position``/``velocity`` of QDEM particles directly. The tangential springs
+        are carried over unchanged (zero increment).
+        """
+        self.finalize()
+        self._compute_forces(0.0)
+        self._assemble_loads()
+
+    @property
+    def _has_failure(self) -> bool:
+        return bool(np.any(self.element_criterion >= 0)) if self._final else False
+
+    _stale = False
+
+    # ------------------------------------------------------------------ fracture
+    def _remove_elements(self, failed: np.ndarray) -> None:
+        """Remove failed quadruples: unbond their edges and expose their particles to contact."""
+        self.element_alive[failed] = 0
+        pairs = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
+        for e in failed:
+            t = self.tetrahedra[e]
+            for a, b in pairs:
+                for i, j in ((t[a], t[b]), (t[b], t[a])):
+                    lo, hi = self.bond_ptr[i], self.bond_ptr[i + 1]
+                    k = lo + int(np.searchsorted(self.bond_partner[lo:hi], j))
+                    self.bond_count[k] -= 1
+        self.active[self.tetrahedra[failed].ravel()] = 1
+        self.fracture_events.append((self.time, int(failed.size)))
+        self._stale = True
+
+    def fragments(self) -> list[Fragment]:
+        """Connected components of intact quadruples of every QDEM body (loose particles alone).
+
+        Returns:
+            Fragments sorted by body, then by lowest particle id.
+        """
+        self.finalize()
+        label = np.arange(self.n_spheres)
+        alive = self.tetrahedra[self.element_alive == 1]
+        # Label propagation: every particle takes the smallest label of its intact quadruples.
+        while alive.size:
+            tet_min = label[alive].min(axis=1)
+            new = label.copy()
+            np.minimum.at(new, alive.ravel(), np.repeat(tet_min, 4))
+            new = new[new]
+            if np.array_equal(new, label):
+                break
+            label = new
+        out = []
+        n_quad = np.zeros(self.n_spheres, np.int64)
+        if alive.size:
+            np.add.at(n_quad, label[alive[:, 0]], 1)
+        for b in np.flatnonzero(self.body_rigid == 0):
+            ids = np.flatnonzero(self.body_id == b)
+            for root in np.unique(label[ids]):
+                members = ids[label[ids] == root]
+                m = self.mass[members]
+                total = float(m.sum())
+                out.append(
+                    Fragment(
+                        int(b), self.body_names[b], members, total,
+                        (m[:, None] * self.position[members]).sum(axis=0) / total,
+                        (m[:, None] * self.velocity[members]).sum(axis=0) / total,
+                        int(n_quad[root]),
+                    )
+                )
+        return out
+
+    # ------------------------------------------------------------------ checks and summaries
+    def _check_initial_overlap(self) -> None:
+        worst = int(np.argmax(self._max_overlap))
+        if self._max_overlap[worst] > self.initial_overlap_tolerance:
+            partner = int(self._max_overlap_partner[worst])
+            other = (
+                self._planes[-1 - partner][2] if partner < 0 else f"'{self.body_names[self.body_id[partner]]}'"
+            )
+            raise InputError(
+                f"body '{self.body_names[self.body_id[worst]]}' overlaps {other} at start by "
+                f"{self._max_overlap[worst]:.3g} of the radius (tolerance {self.initial_overlap_tolerance})"
+            )
+
+    def _update_elastic_summaries(self) -> None:
+        for b in np.flatnonzero(self.body_rigid == 0):
+            ids = np.flatnonzero(self.body_id == b)
+            m = self.mass[ids]
+            self.body_position[b] = (m[:, None] * self.position[ids]).sum(axis=0) / self.body_mass[b]
+            self.body_velocity[b] = (m[:, None] * self.velocity[ids]).sum(axis=0) / self.body_mass[b]
+
+    def body_angular_momentum_space(self) -> np.ndarray:
+        """Angular momentum of every rigid body about its centre of mass, space frame, (nb, 3)."""
+        out = np.zeros((self.n_bodies, 3))
+        for b in range(self.n_bodies):
+            if self.body_rigid[b] == 0:
+                continue
+            r = quaternion_to_matrix(self.body_quaternion[b])
+            out[b] = r @ (self.body_inertia[b] * (r.T @ self.body_omega[b]))
+        return out
+
+    def kinetic_energy(self) -> float:
+        """Total kinetic energy [J] (rigid: translation + rotation; QDEM: particles)."""
+        e = 0.0
+        for b in range(self.n_bodies):
+            if self.body_rigid[b] == 1 and self.body_motion[b] == cpu.FREE:
+                r = quaternion_to_matrix(self.body_quaternion[b])
+                w_body = r.T @ self.body_omega[b]
+                e += 0.5 * self.body_mass[b] * float(self.body_velocity[b] @ self.body_velocity[b])
+                e += 0.5 * float(np.sum(self.body_inertia[b] * w_body**2))
+        q = self.qdem_particles
+        e += 0.5 * float(np.sum(self.mass[q] * np.sum(self.velocity[q] ** 2, axis=1)))
+        return e
+
+    def linear_momentum(self) -> np.ndarray:
+        """Total linear momentum of free bodies and QDEM particles, (3,) [kg m/s]."""
+        free = (self.body_rigid == 1) & (self.body_motion == cpu.FREE)
+        p = (self.body_mass[free, None] * self.body_velocity[free]).sum(axis=0)
+        q = self.qdem_particles
+        return p + (self.mass[q, None] * self.velocity[q]).sum(axis=0)
+
+    def add_external_force(self, spheres, forces) -> None:
+        """Accumulate forces on spheres for the next ``advance``.
+
+        Args:
+            spheres: sphere ids, shape (k,); forces: shape (k, 3) [N].
+        """
+        self.finalize()
+        np.add.at(self.external_force, np.asarray(spheres, dtype=np.int64), np.asarray(forces, dtype=np.float64))
