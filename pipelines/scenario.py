@@ -1,0 +1,237 @@
+"""Scenario schema: frozen dataclasses validated from TOML (DESIGN.md section 7).
+
+A scenario is a built-in name (``pipelines/scenarios/<name>.toml``) or a path to a TOML file of the
+same form. Every field has one default; units are in the names. Geometry is given per case: a tank
+(walls of solid particles), fluid blocks, fixed obstacle boxes and probes. A ``[dam_break]`` table
+derives tank and water column from the Martin & Moyce (1952) column width and height.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from pipelines.config import apply_overrides, from_dict, meta, read_toml
+from pipelines.errors import ScenarioError
+
+SCENARIO_DIR = Path(__file__).parent / "scenarios"
+
+
+@dataclass(frozen=True)
+class SphConfig:
+    """Fluid discretisation and physics (DESIGN.md section 2)."""
+
+    particle_spacing_m: float = field(default=0.01, metadata=meta("initial spacing dx [m]", gt=0))
+    smoothing_ratio: float = field(default=1.3, metadata=meta("h/dx [-]", gt=0.5, le=3.0))
+    rho0_kg_m3: float = field(default=1000.0, metadata=meta("reference density", gt=0))
+    kinematic_viscosity_m2_s: float = field(default=1.0e-6, metadata=meta("nu [m^2/s]", ge=0))
+    sound_speed_factor: float = field(default=10.0, metadata=meta("c0 / v_max [-]", gt=0))
+    expected_max_speed_m_s: float = field(
+        default=0.0, metadata=meta("v_max for c0 [m/s]; 0 = sqrt(2 g H) of the deepest water", ge=0)
+    )
+    cfl: float = field(default=0.2, metadata=meta("CFL number [-]", gt=0, le=1))
+    shepard_interval: int = field(default=20, metadata=meta("steps between Shepard filters", ge=0))
+    delta_sph: float = field(default=0.0, metadata=meta("delta-SPH coefficient (0 = off)", ge=0))
+    gravity_m_s2: float = field(default=9.81, metadata=meta("magnitude of gravity [m/s^2]", ge=0))
+
+
+@dataclass(frozen=True)
+class TankConfig:
+    """Rectangular tank; walls are layers of fixed solid particles outside these bounds."""
+
+    lower_m: tuple[float, ...] = (0.0, 0.0)
+    upper_m: tuple[float, ...] = (1.0, 1.0)
+    periodic: tuple[bool, ...] = ()
+    open_top: bool = field(default=True, metadata=meta("no wall above the tank"))
+    wall_layers: int = field(default=0, metadata=meta("solid layers; 0 = ceil(2h/dx)", ge=0))
+    headroom_m: float = field(default=0.0, metadata=meta("grid space above an open top", ge=0))
+
+
+@dataclass(frozen=True)
+class Block:
+    """An axis-aligned box [lower_m, upper_m] (a fluid block or a fixed obstacle)."""
+
+    lower_m: tuple[float, ...] = ()
+    upper_m: tuple[float, ...] = ()
+    name: str = ""
+
+
+@dataclass(frozen=True)
+class Probe:
+    """A probe: ``pressure`` at a point, ``height`` of water at a gauge, or surge ``front``."""
+
+    name: str = ""
+    kind: str = field(default="pressure", metadata=meta("", choices=("pressure", "height", "front")))
+    position_m: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class TimeConfig:
+    """Simulated time span and output cadence."""
+
+    t_end_s: float = field(default=1.0, metadata=meta("end time [s]", gt=0))
+    output_interval_s: float = field(default=0.05, metadata=meta("particle snapshots [s]", gt=0))
+    probe_interval_s: float = field(default=0.002, metadata=meta("probe sampling [s]", gt=0))
+    checkpoint_interval_s: float = field(default=0.1, metadata=meta("checkpoints [s]", gt=0))
+
+
+@dataclass(frozen=True)
+class DamBreakConfig:
+    """Martin & Moyce (1952) column: width a, height n^2 a, dry floor to x = tank_length_widths a."""
+
+    column_width_m: float = field(default=0.146, metadata=meta("column width a [m]", gt=0))
+    column_height_m: float = field(default=0.0, metadata=meta("column height [m]; 0 = a", ge=0))
+    tank_length_widths: float = field(default=6.0, metadata=meta("tank length / a", ge=5.5))
+
+    @property
+    def height(self) -> float:
+        """Column height [m]."""
+        return self.column_height_m or self.column_width_m
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete run definition."""
+
+    name: str = ""
+    description: str = ""
+    dimension: int = field(default=2, metadata=meta("2 or 3", ge=2, le=3))
+    sph: SphConfig = SphConfig()
+    tank: TankConfig = TankConfig()
+    time: TimeConfig = TimeConfig()
+    fluid: list[Block] = ()  # type: ignore[assignment]
+    obstacle: list[Block] = ()  # type: ignore[assignment]
+    probe: list[Probe] = ()  # type: ignore[assignment]
+    dam_break: DamBreakConfig | None = None
+
+    def validate(self, source: str) -> None:
+        """Geometry checks that need the whole scenario; errors name file, key and expectation."""
+        d = self.dimension
+        tank = self.tank
+        for key, vec in (("tank.lower_m", tank.lower_m), ("tank.upper_m", tank.upper_m)):
+            if len(vec) != d:
+                raise ScenarioError(f"{source}: key '{key}': expected {d} numbers, got {len(vec)}")
+        if tank.periodic and len(tank.periodic) != d:
+            raise ScenarioError(f"{source}: key 'tank.periodic': expected {d} booleans")
+        for k in range(d):
+            if tank.upper_m[k] <= tank.lower_m[k]:
+                raise ScenarioError(
+                    f"{source}: key 'tank.upper_m': expected every upper bound above lower bound"
+                )
+        for table, blocks in (("fluid", self.fluid), ("obstacle", self.obstacle)):
+            for i, b in enumerate(blocks):
+                for key, vec in (("lower_m", b.lower_m), ("upper_m", b.upper_m)):
+                    if len(vec) != d:
+                        raise ScenarioError(
+                            f"{source}: key '{table}[{i}].{key}': expected {d} numbers"
+                        )
+                for k in range(d):
+                    if b.upper_m[k] <= b.lower_m[k]:
+                        raise ScenarioError(
+                            f"{source}: key '{table}[{i}].upper_m': expected above lower_m"
+                        )
+                    eps = 1e-9
+                    if b.lower_m[k] < tank.lower_m[k] - eps or b.upper_m[k] > tank.upper_m[k] + eps:
+                        raise ScenarioError(
+                            f"{source}: key '{table}[{i}]': box {list(b.lower_m)}..{list(b.upper_m)}"
+                            f" expected inside the tank {list(tank.lower_m)}..{list(tank.upper_m)}"
+                        )
+        if not self.fluid:
+            raise ScenarioError(f"{source}: expected at least one [[fluid]] block")
+        names = set()
+        for i, pr in enumerate(self.probe):
+            if not pr.name:
+                raise ScenarioError(f"{source}: key 'probe[{i}].name': expected a name")
+            if pr.name in names or pr.name == "time_s":
+                raise ScenarioError(f"{source}: key 'probe[{i}].name': '{pr.name}' is used twice")
+            names.add(pr.name)
+            want = {"pressure": d, "height": d - 1, "front": 0}[pr.kind]
+            if len(pr.position_m) != want:
+                raise ScenarioError(
+                    f"{source}: key 'probe[{i}].position_m': a {pr.kind} probe expects {want}"
+                    f" coordinates, got {len(pr.position_m)}"
+                )
+            for k, x in enumerate(pr.position_m):
+                if not tank.lower_m[k] - 1e-9 <= x <= tank.upper_m[k] + 1e-9:
+                    raise ScenarioError(
+                        f"{source}: key 'probe[{i}].position_m': {list(pr.position_m)} expected"
+                        " inside the tank"
+                    )
+
+    @property
+    def vertical_axis(self) -> int:
+        """Index of the vertical axis (y in 2-D, z in 3-D)."""
+        return self.dimension - 1
+
+    def water_depth(self) -> float:
+        """Largest height of a fluid block above the tank floor [m]."""
+        v = self.vertical_axis
+        return max(b.upper_m[v] for b in self.fluid) - self.tank.lower_m[v]
+
+    def expected_max_speed(self) -> float:
+        """v_max used for the sound speed: given, or sqrt(2 g H) of the deepest water [m/s]."""
+        s = self.sph
+        return s.expected_max_speed_m_s or math.sqrt(2.0 * s.gravity_m_s2 * self.water_depth())
+
+
+def _apply_dam_break(data: dict[str, Any], source: str) -> dict[str, Any]:
+    """Fill tank, fluid and the front probe from the [dam_break] table (Martin & Moyce column)."""
+    db = from_dict(DamBreakConfig, data.get("dam_break", {}), source, "dam_break")
+    a, hgt = db.column_width_m, db.height
+    out = dict(data)
+    tank = dict(out.get("tank", {}))
+    tank.setdefault("lower_m", [0.0, 0.0])
+    tank.setdefault("upper_m", [db.tank_length_widths * a, 1.25 * hgt])
+    out["tank"] = tank
+    out["fluid"] = [{"lower_m": [0.0, 0.0], "upper_m": [a, hgt], "name": "column"}]
+    probes = list(out.get("probe", []))
+    if not any(p.get("kind") == "front" for p in probes):
+        probes.append({"name": "front", "kind": "front"})
+    out["probe"] = probes
+    return out
+
+
+def resolve_path(name_or_path: str) -> Path:
+    """Built-in scenario name -> its file; otherwise a path to a user's TOML file."""
+    builtin = SCENARIO_DIR / f"{name_or_path}.toml"
+    if builtin.is_file():
+        return builtin
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        return path
+    raise ScenarioError(
+        f"scenario '{name_or_path}': not a built-in ({', '.join(builtin_names())}) and no such file"
+    )
+
+
+def builtin_names() -> list[str]:
+    """Names of the built-in scenarios."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
+def load_raw(name_or_path: str, overrides: list[str] | None = None) -> tuple[dict, str]:
+    """The scenario's TOML data with ``--set`` overrides applied, and its source name."""
+    path = resolve_path(name_or_path)
+    data = read_toml(path)
+    data = apply_overrides(data, overrides or [], str(path))
+    return data, str(path)
+
+
+def load_scenario(name_or_path: str, overrides: list[str] | None = None) -> Scenario:
+    """Load, override and validate a scenario."""
+    data, source = load_raw(name_or_path, overrides)
+    data.setdefault("name", Path(source).stem)
+    if "dam_break" in data:
+        data = _apply_dam_break(data, source)
+    return from_dict(Scenario, data, source)
+
+
+def with_time(scn: Scenario, t_end_s: float | None) -> Scenario:
+    """A copy with another end time."""
+    if t_end_s is None:
+        return scn
+    if t_end_s <= 0:
+        raise ScenarioError(f"--t-end: expected > 0, got {t_end_s}")
+    return replace(scn, time=replace(scn.time, t_end_s=t_end_s))

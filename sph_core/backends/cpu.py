@@ -1,0 +1,583 @@
+"""CPU backend: numba ``prange`` loop shells over cell-sorted particles, gather form.
+
+Every interaction kernel loops over the particles it updates in parallel; each thread writes only
+the particles it owns and sums its neighbours in cell order, so results are bitwise identical for
+any thread count. Positions are (3, n) arrays (structure of arrays: row k is coordinate k); 2-D runs
+keep z = 0 and one cell layer in z.
+
+Grid arguments shared by all kernels:
+    grid_lo (3,) [m]: lower corner of the cell grid.
+    grid_inv_cell (3,) [1/m]: inverse cell size (cell size >= kernel support 2h).
+    grid_n (3,) int64: number of cells per axis (1 in z for 2-D).
+    periodic (3,) int64: 1 where the axis is periodic (then grid spans exactly the period).
+    box_len (3,) [m]: period length per axis (used for the minimum image).
+"""
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from sph_core import fluid_math, kernel_math
+
+_jit_inline = njit(inline="always", cache=True)
+kernel_w = _jit_inline(kernel_math.wendland_c2)
+kernel_dw_dr_over_r = _jit_inline(kernel_math.wendland_c2_dw_dr_over_r)
+tait_pressure = _jit_inline(fluid_math.tait_pressure)
+tait_density = _jit_inline(fluid_math.tait_density)
+pressure_pair_factor = _jit_inline(fluid_math.pressure_pair_factor)
+morris_viscous_factor = _jit_inline(fluid_math.morris_viscous_factor)
+delta_sph_factor = _jit_inline(fluid_math.delta_sph_factor)
+solid_contact_weight = _jit_inline(fluid_math.solid_contact_weight)
+
+
+@_jit_inline
+def cell_coord(x, lo, inv, n):
+    c = int(np.floor((x - lo) * inv))
+    if c < 0:
+        return 0
+    if c >= n:
+        return n - 1
+    return c
+
+
+@_jit_inline
+def neighbour_cell(c, d, n, periodic):
+    """Cell index c + d along one axis, wrapped when periodic, -1 when outside the grid."""
+    k = c + d
+    if k < 0:
+        return k + n if periodic else -1
+    if k >= n:
+        return k - n if periodic else -1
+    return k
+
+
+@_jit_inline
+def min_image(d, length, periodic):
+    if periodic:
+        if d > 0.5 * length:
+            return d - length
+        if d < -0.5 * length:
+            return d + length
+    return d
+
+
+@njit(parallel=True, cache=True)
+def compute_cell_ids(pos, grid_lo, grid_inv_cell, grid_n, cell_id):
+    """Linear cell index of every particle. pos (3, n) [m] -> cell_id (n,) int64."""
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    for i in prange(pos.shape[1]):
+        cx = cell_coord(pos[0, i], grid_lo[0], grid_inv_cell[0], nx)
+        cy = cell_coord(pos[1, i], grid_lo[1], grid_inv_cell[1], ny)
+        cz = cell_coord(pos[2, i], grid_lo[2], grid_inv_cell[2], nz)
+        cell_id[i] = (cz * ny + cy) * nx + cx
+
+
+@njit(cache=True)
+def counting_sort(cell_id, n_cells, order, cell_start):
+    """Stable counting sort by cell: ``order`` lists particles cell by cell.
+
+    Args:
+        cell_id: (n,) int64 cell of each particle.
+        n_cells: number of cells.
+        order: (n,) int64 output permutation (new position -> old index).
+        cell_start: (n_cells + 1,) int64 output; cell c holds sorted slots
+            cell_start[c] .. cell_start[c+1]-1.
+    """
+    cell_start[:] = 0
+    for i in range(cell_id.shape[0]):
+        cell_start[cell_id[i] + 1] += 1
+    for c in range(n_cells):
+        cell_start[c + 1] += cell_start[c]
+    fill = cell_start[:-1].copy()
+    for i in range(cell_id.shape[0]):
+        c = cell_id[i]
+        order[fill[c]] = i
+        fill[c] += 1
+
+
+@njit(parallel=True, cache=True)
+def gather_rows(src, order, dst):
+    """dst[:, i] = src[:, order[i]] for a (k, n) float64 array."""
+    for i in prange(order.shape[0]):
+        j = order[i]
+        for k in range(src.shape[0]):
+            dst[k, i] = src[k, j]
+
+
+@njit(parallel=True, cache=True)
+def gather_values(src, order, dst):
+    """dst[i] = src[order[i]] for an (n,) float64 array."""
+    for i in prange(order.shape[0]):
+        dst[i] = src[order[i]]
+
+
+@njit(parallel=True, cache=True)
+def gather_ids(src, order, dst):
+    """dst[i] = src[order[i]] for an (n,) int64 array."""
+    for i in prange(order.shape[0]):
+        dst[i] = src[order[i]]
+
+
+@njit(parallel=True, cache=True)
+def compute_pressure(rho, rho0, b_tait, p):
+    """Tait pressure of every fluid particle: rho (n,) [kg/m^3] -> p (n,) [Pa]."""
+    for i in prange(rho.shape[0]):
+        p[i] = tait_pressure(rho[i], rho0, b_tait)
+
+
+@njit(parallel=True, cache=True)
+def compute_solid_pressure(
+    s_pos, s_acc, f_pos, f_rho, f_p, f_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len,
+    h, norm, gravity, rho0, b_tait, s_p, s_rho,
+):
+    """Pressure and density of solid particles extrapolated from the fluid (Adami et al. 2012).
+
+    p_s = [sum_f p_f W_sf + (g - a_s) . sum_f rho_f r_sf W_sf] / sum_f W_sf, clipped at 0 so that
+    solids never pull fluid (no wall adhesion of splashes); rho_s from the inverse Tait EOS.
+
+    Args:
+        s_pos, s_acc: (3, ns) solid positions [m] and accelerations [m/s^2].
+        f_pos, f_rho, f_p: fluid positions (3, nf) [m], densities [kg/m^3], pressures [Pa].
+        f_cell_start: (n_cells + 1,) fluid cell offsets.
+        gravity: (3,) [m/s^2].
+        s_p, s_rho: (ns,) outputs [Pa], [kg/m^3].
+    """
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    for s in prange(s_pos.shape[1]):
+        xs, ys, zs = s_pos[0, s], s_pos[1, s], s_pos[2, s]
+        cx = cell_coord(xs, grid_lo[0], grid_inv_cell[0], nx)
+        cy = cell_coord(ys, grid_lo[1], grid_inv_cell[1], ny)
+        cz = cell_coord(zs, grid_lo[2], grid_inv_cell[2], nz)
+        sum_w = 0.0
+        sum_pw = 0.0
+        sum_rx = 0.0
+        sum_ry = 0.0
+        sum_rz = 0.0
+        for dz in range(-1, 2):
+            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            if kz < 0 or (nz == 1 and dz != 0):
+                continue
+            for dy in range(-1, 2):
+                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                if ky < 0:
+                    continue
+                for dx in range(-1, 2):
+                    kx = neighbour_cell(cx, dx, nx, periodic[0])
+                    if kx < 0:
+                        continue
+                    c = (kz * ny + ky) * nx + kx
+                    for f in range(f_cell_start[c], f_cell_start[c + 1]):
+                        rx = min_image(xs - f_pos[0, f], box_len[0], periodic[0])
+                        ry = min_image(ys - f_pos[1, f], box_len[1], periodic[1])
+                        rz = min_image(zs - f_pos[2, f], box_len[2], periodic[2])
+                        r2 = rx * rx + ry * ry + rz * rz
+                        if r2 >= support2:
+                            continue
+                        w = kernel_w(np.sqrt(r2), h, norm)
+                        sum_w += w
+                        sum_pw += f_p[f] * w
+                        rw = f_rho[f] * w
+                        sum_rx += rw * rx
+                        sum_ry += rw * ry
+                        sum_rz += rw * rz
+        p = 0.0
+        if sum_w > 0.0:
+            p = (
+                sum_pw
+                + (gravity[0] - s_acc[0, s]) * sum_rx
+                + (gravity[1] - s_acc[1, s]) * sum_ry
+                + (gravity[2] - s_acc[2, s]) * sum_rz
+            ) / sum_w
+            if p < 0.0:
+                p = 0.0
+        s_p[s] = p
+        s_rho[s] = tait_density(p, rho0, b_tait)
+
+
+@njit(parallel=True, cache=True)
+def compute_acceleration(
+    f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
+    s_pos, s_vel, s_rho, s_p, s_volume, s_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len,
+    h, norm, mu, gravity, acc,
+):
+    """Momentum rate of every fluid particle (WCSPH, DESIGN.md section 2).
+
+    dv_a/dt = g - sum_b m_b (p_a/rho_a^2 + p_b/rho_b^2) grad_a W_ab
+              + sum_b m_b (mu_a + mu_b) (r_ab . grad_a W_ab) v_ab / (rho_a rho_b (r^2 + 0.01 h^2))
+    over fluid and solid neighbours; a solid neighbour has mass rho_s V_s, its extrapolated
+    pressure and density, and velocity v_s.
+
+    Args:
+        f_pos, f_vel: (3, nf) fluid positions [m], velocities [m/s].
+        f_rho, f_p, f_mass: (nf,) density [kg/m^3], pressure [Pa], mass [kg].
+        f_cell_start, s_cell_start: (n_cells + 1,) cell offsets of fluid and solid particles.
+        s_pos, s_vel: (3, ns) solid positions [m] and velocities [m/s].
+        s_rho, s_p, s_volume: (ns,) solid density, pressure, volume [m^3].
+        h: smoothing length [m]; norm: kernel normalisation; mu: dynamic viscosity [Pa s].
+        gravity: (3,) [m/s^2].
+        acc: (3, nf) output [m/s^2].
+
+    References:
+        Monaghan (1994), doi:10.1006/jcph.1994.1034; Morris et al. (1997),
+        doi:10.1006/jcph.1997.5776.
+    """
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    for a in prange(f_pos.shape[1]):
+        xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
+        vxa, vya, vza = f_vel[0, a], f_vel[1, a], f_vel[2, a]
+        rho_a = f_rho[a]
+        p_a = f_p[a]
+        cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
+        cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
+        cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        for dz in range(-1, 2):
+            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            if kz < 0 or (nz == 1 and dz != 0):
+                continue
+            for dy in range(-1, 2):
+                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                if ky < 0:
+                    continue
+                for dx in range(-1, 2):
+                    kx = neighbour_cell(cx, dx, nx, periodic[0])
+                    if kx < 0:
+                        continue
+                    c = (kz * ny + ky) * nx + kx
+                    for b in range(f_cell_start[c], f_cell_start[c + 1]):
+                        rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
+                        ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
+                        rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
+                        r2 = rx * rx + ry * ry + rz * rz
+                        if r2 >= support2 or b == a:
+                            continue
+                        # grad_a W_ab = fw * r_ab; r_ab . grad_a W_ab = fw * r2
+                        fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
+                        m_b = f_mass[b]
+                        rho_b = f_rho[b]
+                        fp = m_b * pressure_pair_factor(p_a, rho_a, f_p[b], rho_b) * fw
+                        fv = m_b * morris_viscous_factor(mu, mu, rho_a, rho_b, r2, h) * fw * r2
+                        ax += -fp * rx + fv * (vxa - f_vel[0, b])
+                        ay += -fp * ry + fv * (vya - f_vel[1, b])
+                        az += -fp * rz + fv * (vza - f_vel[2, b])
+                    for s in range(s_cell_start[c], s_cell_start[c + 1]):
+                        rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
+                        ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
+                        rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
+                        r2 = rx * rx + ry * ry + rz * rz
+                        if r2 >= support2:
+                            continue
+                        fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
+                        rho_s = s_rho[s]
+                        m_s = rho_s * s_volume[s]
+                        fp = m_s * pressure_pair_factor(p_a, rho_a, s_p[s], rho_s) * fw
+                        fv = m_s * morris_viscous_factor(mu, mu, rho_a, rho_s, r2, h) * fw * r2
+                        ax += -fp * rx + fv * (vxa - s_vel[0, s])
+                        ay += -fp * ry + fv * (vya - s_vel[1, s])
+                        az += -fp * rz + fv * (vza - s_vel[2, s])
+        acc[0, a] = ax + gravity[0]
+        acc[1, a] = ay + gravity[1]
+        acc[2, a] = az + gravity[2]
+
+
+@njit(parallel=True, cache=True)
+def compute_density_rate(
+    f_pos, f_vel, f_rho, f_mass, f_cell_start,
+    s_pos, s_vel, s_rho, s_volume, s_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len,
+    h, norm, delta_coeff, drho_dt,
+):
+    """Continuity rate of every fluid particle, from the corrected velocities v^(n+1).
+
+    drho_a/dt = sum_b m_b v_ab . grad_a W_ab  (fluid and solid neighbours; solids move with v_s)
+                + delta h c0 sum_b V_b 2 (rho_a - rho_b) r_ab . grad_a W_ab / (r^2 + 0.01 h^2)
+    Evaluating it after the velocity update makes the (velocity, density) pair a symplectic-Euler
+    step; the forward-Euler pair is unconditionally unstable for the acoustic waves of WCSPH.
+
+    Args:
+        f_pos, f_vel: (3, nf) fluid positions [m], velocities [m/s].
+        f_rho, f_mass: (nf,) density [kg/m^3], mass [kg].
+        s_pos, s_vel, s_rho, s_volume: solid positions, velocities, densities, volumes.
+        delta_coeff: delta * h * c0 [m^2/s], 0 disables delta-SPH (fluid-fluid pairs only).
+        drho_dt: (nf,) output [kg/(m^3 s)].
+
+    References:
+        Molteni & Colagrossi (2009), doi:10.1016/j.cpc.2008.12.004.
+    """
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    for a in prange(f_pos.shape[1]):
+        xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
+        vxa, vya, vza = f_vel[0, a], f_vel[1, a], f_vel[2, a]
+        rho_a = f_rho[a]
+        cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
+        cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
+        cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+        drho = 0.0
+        for dz in range(-1, 2):
+            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            if kz < 0 or (nz == 1 and dz != 0):
+                continue
+            for dy in range(-1, 2):
+                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                if ky < 0:
+                    continue
+                for dx in range(-1, 2):
+                    kx = neighbour_cell(cx, dx, nx, periodic[0])
+                    if kx < 0:
+                        continue
+                    c = (kz * ny + ky) * nx + kx
+                    for b in range(f_cell_start[c], f_cell_start[c + 1]):
+                        rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
+                        ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
+                        rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
+                        r2 = rx * rx + ry * ry + rz * rz
+                        if r2 >= support2 or b == a:
+                            continue
+                        fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
+                        m_b = f_mass[b]
+                        drho += m_b * fw * (
+                            (vxa - f_vel[0, b]) * rx + (vya - f_vel[1, b]) * ry
+                            + (vza - f_vel[2, b]) * rz
+                        )
+                        if delta_coeff != 0.0:
+                            drho += (
+                                delta_coeff * (m_b / f_rho[b])
+                                * delta_sph_factor(rho_a, f_rho[b], r2, h) * fw * r2
+                            )
+                    for s in range(s_cell_start[c], s_cell_start[c + 1]):
+                        rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
+                        ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
+                        rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
+                        r2 = rx * rx + ry * ry + rz * rz
+                        if r2 >= support2:
+                            continue
+                        fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
+                        m_s = s_rho[s] * s_volume[s]
+                        drho += m_s * fw * (
+                            (vxa - s_vel[0, s]) * rx + (vya - s_vel[1, s]) * ry
+                            + (vza - s_vel[2, s]) * rz
+                        )
+        drho_dt[a] = drho
+
+
+@njit(parallel=True, cache=True)
+def kick_velocity(vel, acc, dt):
+    """Predictor v' = v + a dt for (3, n) arrays."""
+    for i in prange(vel.shape[1]):
+        vel[0, i] += acc[0, i] * dt
+        vel[1, i] += acc[1, i] * dt
+        vel[2, i] += acc[2, i] * dt
+
+
+@njit(parallel=True, cache=True)
+def apply_velocity_correction(
+    f_pos, f_vel, s_pos, s_vel, s_volume, s_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, share,
+):
+    """Velocity-correction interaction of fluid with solid particles (Sakaguchi & Nishiura).
+
+    v_f <- v'_f + sum_s alpha(r_fs) V_s W_fs (v_s - v'_f), i.e. F_fs dt with
+    f_fs = alpha (v_s - v'_f)/dt. The summed weight is capped at 1 (full adoption of the solid
+    velocity); the applied fraction of each pair, ``share[f]`` = scale of fluid particle f, lets the
+    solid side apply exactly the opposite momentum.
+
+    Args:
+        f_pos, f_vel: (3, nf) fluid positions [m], predicted velocities [m/s] (updated in place).
+        s_pos, s_vel, s_volume: solid positions (3, ns) [m], velocities (3, ns) [m/s], volumes [m^3].
+        spacing: particle spacing [m] (scale of alpha).
+        share: (nf,) output, the factor applied to every pair weight of fluid particle f.
+    """
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    for a in prange(f_pos.shape[1]):
+        xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
+        cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
+        cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
+        cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+        wsum = 0.0
+        dvx = 0.0
+        dvy = 0.0
+        dvz = 0.0
+        for dz in range(-1, 2):
+            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            if kz < 0 or (nz == 1 and dz != 0):
+                continue
+            for dy in range(-1, 2):
+                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                if ky < 0:
+                    continue
+                for dx in range(-1, 2):
+                    kx = neighbour_cell(cx, dx, nx, periodic[0])
+                    if kx < 0:
+                        continue
+                    c = (kz * ny + ky) * nx + kx
+                    for s in range(s_cell_start[c], s_cell_start[c + 1]):
+                        rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
+                        ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
+                        rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
+                        r2 = rx * rx + ry * ry + rz * rz
+                        if r2 >= support2:
+                            continue
+                        r = np.sqrt(r2)
+                        alpha = solid_contact_weight(r, spacing)
+                        if alpha == 0.0:
+                            continue
+                        w = alpha * s_volume[s] * kernel_w(r, h, norm)
+                        wsum += w
+                        dvx += w * (s_vel[0, s] - f_vel[0, a])
+                        dvy += w * (s_vel[1, s] - f_vel[1, a])
+                        dvz += w * (s_vel[2, s] - f_vel[2, a])
+        scale = 1.0
+        if wsum > 1.0:
+            scale = 1.0 / wsum
+        share[a] = scale
+        f_vel[0, a] += scale * dvx
+        f_vel[1, a] += scale * dvy
+        f_vel[2, a] += scale * dvz
+
+
+@njit(parallel=True, cache=True)
+def drift(pos, vel, rho, drho_dt, dt, grid_lo, box_len, periodic):
+    """rho += drho/dt dt, x += v dt, then wrap periodic axes into [lo, lo + L)."""
+    for i in prange(pos.shape[1]):
+        rho[i] += drho_dt[i] * dt
+        for k in range(3):
+            x = pos[k, i] + vel[k, i] * dt
+            if periodic[k]:
+                if x < grid_lo[k]:
+                    x += box_len[k]
+                elif x >= grid_lo[k] + box_len[k]:
+                    x -= box_len[k]
+            pos[k, i] = x
+
+
+@njit(parallel=True, cache=True)
+def shepard_density(
+    f_pos, f_rho, f_mass, f_cell_start, s_pos, s_rho, s_volume, s_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, rho_out,
+):
+    """Shepard re-initialisation rho_a = sum_b m_b W_ab / sum_b (m_b/rho_b) W_ab (fluid + solid).
+
+    References:
+        Colagrossi & Landrini (2003), J. Comput. Phys. 191, 448-475,
+        doi:10.1016/S0021-9991(03)00324-3.
+    """
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    for a in prange(f_pos.shape[1]):
+        xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
+        cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
+        cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
+        cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+        num = 0.0
+        den = 0.0
+        for dz in range(-1, 2):
+            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            if kz < 0 or (nz == 1 and dz != 0):
+                continue
+            for dy in range(-1, 2):
+                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                if ky < 0:
+                    continue
+                for dx in range(-1, 2):
+                    kx = neighbour_cell(cx, dx, nx, periodic[0])
+                    if kx < 0:
+                        continue
+                    c = (kz * ny + ky) * nx + kx
+                    for b in range(f_cell_start[c], f_cell_start[c + 1]):
+                        rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
+                        ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
+                        rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
+                        r2 = rx * rx + ry * ry + rz * rz
+                        if r2 >= support2:
+                            continue
+                        w = kernel_w(np.sqrt(r2), h, norm)
+                        num += f_mass[b] * w
+                        den += f_mass[b] / f_rho[b] * w
+                    for s in range(s_cell_start[c], s_cell_start[c + 1]):
+                        rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
+                        ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
+                        rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
+                        r2 = rx * rx + ry * ry + rz * rz
+                        if r2 >= support2:
+                            continue
+                        w = kernel_w(np.sqrt(r2), h, norm)
+                        num += s_rho[s] * s_volume[s] * w
+                        den += s_volume[s] * w
+        rho_out[a] = num / den if den > 0.0 else f_rho[a]
+
+
+@njit(parallel=True, cache=True)
+def max_speed_and_accel(vel, acc):
+    """(max |v| [m/s], max |a| [m/s^2]) over (3, n) arrays; max is order-independent."""
+    vmax2 = 0.0
+    amax2 = 0.0
+    for i in prange(vel.shape[1]):
+        v2 = vel[0, i] ** 2 + vel[1, i] ** 2 + vel[2, i] ** 2
+        a2 = acc[0, i] ** 2 + acc[1, i] ** 2 + acc[2, i] ** 2
+        vmax2 = max(vmax2, v2)
+        amax2 = max(amax2, a2)
+    return np.sqrt(vmax2), np.sqrt(amax2)
+
+
+@njit(parallel=True, cache=True)
+def interpolate_fields(
+    points, f_pos, f_rho, f_p, f_mass, f_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, pressure_out, volume_fraction_out,
+):
+    """Kernel interpolation at arbitrary points from the fluid.
+
+    pressure_out = sum_f V_f p_f W / sum_f V_f W (Shepard-normalised, so points on walls with half
+    a kernel of fluid still read the local pressure); volume_fraction_out = sum_f V_f W (about 1 in
+    the water, 0 outside, 1/2 at a free surface).
+
+    Args:
+        points: (3, np) sample points [m].
+        pressure_out, volume_fraction_out: (np,) outputs [Pa], [-].
+    """
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    for i in prange(points.shape[1]):
+        xa, ya, za = points[0, i], points[1, i], points[2, i]
+        cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
+        cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
+        cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+        sw = 0.0
+        spw = 0.0
+        for dz in range(-1, 2):
+            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            if kz < 0 or (nz == 1 and dz != 0):
+                continue
+            for dy in range(-1, 2):
+                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                if ky < 0:
+                    continue
+                for dx in range(-1, 2):
+                    kx = neighbour_cell(cx, dx, nx, periodic[0])
+                    if kx < 0:
+                        continue
+                    c = (kz * ny + ky) * nx + kx
+                    for b in range(f_cell_start[c], f_cell_start[c + 1]):
+                        rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
+                        ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
+                        rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
+                        r2 = rx * rx + ry * ry + rz * rz
+                        if r2 >= support2:
+                            continue
+                        vw = f_mass[b] / f_rho[b] * kernel_w(np.sqrt(r2), h, norm)
+                        sw += vw
+                        spw += vw * f_p[b]
+        volume_fraction_out[i] = sw
+        pressure_out[i] = spw / sw if sw > 1e-12 else 0.0
+
+
+def set_threads(n: int) -> None:
+    """Set the number of numba worker threads (results do not depend on it)."""
+    numba.set_num_threads(n)

@@ -1,0 +1,74 @@
+"""Scalar WCSPH physics: equation of state, pair terms, wall-pressure and coupling weights.
+
+Every function is undecorated and in SI units; backends compile them for CPU (numba) and GPU
+(numba-cuda). Notation inside pair terms follows SPH usage: a is the particle being updated,
+b a neighbour, r_ab = x_a - x_b.
+
+References:
+    Monaghan (1994), J. Comput. Phys. 110, 399-406, doi:10.1006/jcph.1994.1034 (WCSPH, Tait EOS).
+    Morris, Fox & Zhu (1997), J. Comput. Phys. 136, 214-226, doi:10.1006/jcph.1997.5776 (viscosity).
+    Molteni & Colagrossi (2009), Comput. Phys. Commun. 180, 861-872,
+    doi:10.1016/j.cpc.2008.12.004 (delta-SPH density diffusion).
+    Adami, Hu & Adams (2012), J. Comput. Phys. 231, 7057-7075, doi:10.1016/j.jcp.2012.05.005
+    (pressure of solid particles from the surrounding fluid).
+"""
+
+import math
+
+
+def tait_pressure(rho: float, rho0: float, b_tait: float) -> float:
+    """Tait equation of state p = B [(rho/rho0)^7 - 1], B = c0^2 rho0 / 7 [Pa]."""
+    ratio = rho / rho0
+    r2 = ratio * ratio
+    r3 = r2 * ratio
+    return b_tait * (r3 * r3 * ratio - 1.0)
+
+
+def tait_density(p: float, rho0: float, b_tait: float) -> float:
+    """Inverse of the Tait EOS: rho = rho0 (1 + p/B)^(1/7) [kg/m^3]; p below -B is clipped."""
+    base = 1.0 + p / b_tait
+    if base < 1e-6:
+        base = 1e-6
+    return rho0 * math.pow(base, 1.0 / 7.0)
+
+
+def pressure_pair_factor(p_a: float, rho_a: float, p_b: float, rho_b: float) -> float:
+    """Symmetric pressure term p_a/rho_a^2 + p_b/rho_b^2 [m^5/(kg s^2)]; antisymmetric force."""
+    return p_a / (rho_a * rho_a) + p_b / (rho_b * rho_b)
+
+
+def morris_viscous_factor(
+    mu_a: float, mu_b: float, rho_a: float, rho_b: float, r2: float, h: float
+) -> float:
+    """Morris (1997) laminar viscosity factor (mu_a + mu_b) / (rho_a rho_b (r^2 + 0.01 h^2)).
+
+    The acceleration of a is sum_b m_b * factor * (r_ab . grad_a W_ab) * v_ab.
+    """
+    return (mu_a + mu_b) / (rho_a * rho_b * (r2 + 0.01 * h * h))
+
+
+def delta_sph_factor(rho_a: float, rho_b: float, r2: float, h: float) -> float:
+    """Molteni-Colagrossi density diffusion 2 (rho_a - rho_b) / (r^2 + 0.01 h^2).
+
+    The density rate of a gains delta h c0 sum_b V_b * factor * (r_ab . grad_a W_ab).
+    """
+    return 2.0 * (rho_a - rho_b) / (r2 + 0.01 * h * h)
+
+
+def solid_contact_weight(r: float, spacing: float) -> float:
+    """Velocity-correction weight alpha(r) between a fluid particle and a solid particle.
+
+    alpha = 1 when the fluid particle is inside the solid particle's own volume (r <= spacing/2)
+    and 0 once it is a full spacing away (the rest distance of a fluid particle beside a wall),
+    with a C1 smoothstep between, so the correction acts only on fluid that penetrates a solid.
+
+    Args:
+        r: fluid-solid distance [m].
+        spacing: particle spacing [m].
+    """
+    s = (r - 0.5 * spacing) / (0.5 * spacing)
+    if s <= 0.0:
+        return 1.0
+    if s >= 1.0:
+        return 0.0
+    return 1.0 - s * s * (3.0 - 2.0 * s)
