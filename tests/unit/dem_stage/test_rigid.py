@@ -1,0 +1,91 @@
+"""Rigid bodies: mass properties, momentum conservation, external force/torque, fixed/prescribed, planar."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dem_stage import ContactModel, DemSystem
+
+
+def test_clump_mass_properties_from_spheres_and_given():
+    s = DemSystem(gravity=(0, 0, 0))
+    s.add_clump([[0, 0, 0], [0.2, 0, 0]], [0.05, 0.05], density=1000.0)
+    given = np.diag([1.0, 2.0, 3.0])
+    s.add_clump([[1, 0, 0]], [0.1], mass=5.0, inertia=given, center_of_mass=[1.0, 0.0, 0.0])
+    s.finalize()
+    m1 = 1000.0 * 4.0 / 3.0 * np.pi * 0.05**3
+    assert s.body_mass[0] == pytest.approx(2 * m1)
+    assert np.allclose(s.body_position[0], [0.1, 0, 0])
+    i_axis = 2 * 0.4 * m1 * 0.05**2
+    i_perp = i_axis + 2 * m1 * 0.1**2
+    assert np.allclose(np.sort(s.body_inertia[0]), np.sort([i_axis, i_perp, i_perp]))
+    assert np.allclose(np.sort(s.body_inertia[1]), [1.0, 2.0, 3.0])
+    assert s.body_mass[1] == 5.0
+
+
+def test_collision_of_clumps_conserves_momentum():
+    contact = ContactModel(law="hertz", restitution=0.6, friction=0.4, reference_speed=2.0)
+    s = DemSystem(contact, gravity=(0, 0, 0))
+    s.add_clump([[0, 0, 0], [0.05, 0.02, 0]], [0.03, 0.02], density=2000.0, velocity=(1.0, 0.1, 0), omega=(0, 0, 3))
+    s.add_clump([[0.2, 0.01, 0.01], [0.24, 0.0, 0.03]], [0.03, 0.025], density=2000.0, velocity=(-1.0, 0, 0))
+    s.finalize()
+    p0 = s.linear_momentum()
+    ang0 = _total_angular_momentum(s)
+    s.advance(0.2)
+    assert np.linalg.norm(s.linear_momentum() - p0) < 1e-12 * np.linalg.norm(p0) + 1e-15
+    assert np.linalg.norm(_total_angular_momentum(s) - ang0) < 1e-9 * np.linalg.norm(ang0)
+    # They did collide (velocities changed a lot).
+    assert s.body_velocity[0, 0] < 0.5
+
+
+def _total_angular_momentum(s: DemSystem) -> np.ndarray:
+    own = s.body_angular_momentum_space()
+    orbital = np.cross(s.body_position, s.body_mass[:, None] * s.body_velocity)
+    return (own + orbital).sum(axis=0)
+
+
+def test_external_force_gives_force_and_torque():
+    s = DemSystem(gravity=(0, 0, 0), dt=1e-3)
+    s.add_clump([[-0.1, 0, 0], [0.1, 0, 0]], [0.05, 0.05], mass=2.0)
+    s.finalize()
+    # Push the +x sphere along +y: net force F e_y, torque 0.1 F e_z about the centre.
+    s.external_force[1] = [0.0, 4.0, 0.0]
+    s.advance(1e-3)
+    assert np.all(s.external_force == 0.0)  # cleared after use
+    assert s.body_velocity[0, 1] == pytest.approx(4.0 / 2.0 * 1e-3, rel=1e-12)
+    i_z = 2 * (0.4 * 1.0 * 0.05**2 + 1.0 * 0.1**2)
+    assert s.body_omega[0, 2] == pytest.approx(0.4 / i_z * 1e-3, rel=1e-6)
+    assert s.velocity[1, 1] == pytest.approx(s.body_velocity[0, 1] + 0.1 * s.body_omega[0, 2], rel=1e-12)
+
+
+def test_fixed_and_prescribed_bodies():
+    contact = ContactModel(law="linear", normal_stiffness=1e5, restitution=0.5, friction=0.3)
+    s = DemSystem(contact)
+    wall = s.add_clump([[0, 0, 0], [0.1, 0, 0], [0.2, 0, 0]], [0.05] * 3, density=1000.0, motion="fixed")
+    paddle = s.add_sphere([0.1, 0, 0.3], 0.05, density=1000.0, motion="prescribed", velocity=(0, 0, -0.5),
+                          omega=(0, 0, 2.0))
+    ball = s.add_sphere([0.1, 0, 0.1001], 0.05, density=1000.0)
+    s.finalize()
+    start = s.position.copy()
+    s.advance(0.2)
+    assert np.array_equal(s.position[:3], start[:3])
+    assert np.allclose(s.body_position[paddle], [0.1, 0, 0.2])
+    assert np.allclose(s.body_omega[paddle], [0, 0, 2.0])
+    angle = 2 * np.arctan2(s.body_quaternion[paddle, 3], s.body_quaternion[paddle, 0])
+    assert angle == pytest.approx(0.4, rel=1e-9)
+    assert s.body_position[ball, 2] > 0.09  # ball rests on the wall, squeezed by the paddle
+    assert wall == 0
+
+
+def test_planar_mode_keeps_bodies_in_plane():
+    contact = ContactModel(law="hertz", restitution=0.5, friction=0.5, reference_speed=2.0)
+    s = DemSystem(contact, gravity=(0, -9.81, 0), planar=True)
+    s.add_plane([0, 0, 0], [0, 1, 0])
+    s.add_clump([[0, 0.1, 0], [0.05, 0.13, 0]], [0.03, 0.02], density=2000.0, velocity=(0.5, 0, 0.7), omega=(3, 1, 2))
+    s.finalize()
+    s.external_force[1] = [0.0, 0.0, 5.0]
+    s.advance(0.5)
+    assert np.all(s.position[:, 2] == 0.0)
+    assert np.all(s.velocity[:, 2] == 0.0)
+    assert s.body_omega[0, 0] == 0.0 and s.body_omega[0, 1] == 0.0
