@@ -63,8 +63,8 @@ def _structure_bbox(mesh, cell_tags, tag) -> tuple[float, ...]:
         lo, hi = mesh.geometry.x[nodes].min(axis=0), mesh.geometry.x[nodes].max(axis=0)
     else:
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
-    lo = mesh.comm.allreduce(lo, op=MPI.MIN)
-    hi = mesh.comm.allreduce(hi, op=MPI.MAX)
+    lo = [mesh.comm.allreduce(float(v), op=MPI.MIN) for v in lo]
+    hi = [mesh.comm.allreduce(float(v), op=MPI.MAX) for v in hi]
     return tuple(float(v) for v in (*lo, *hi))
 
 
