@@ -70,8 +70,8 @@ class Support:
     tangential_stiffness_pa_m: float | None = None
 
     def __post_init__(self) -> None:
-        if self.kind not in ("fixed", "winkler"):
-            raise InputError(f"support.kind: expected fixed or winkler, got {self.kind!r}")
+        if self.kind not in ("fixed", "winkler", "none"):
+            raise InputError(f"support.kind: expected fixed, winkler or none, got {self.kind!r}")
         if self.group not in FACET_TAGS:
             raise InputError(f"support.group: expected one of {', '.join(FACET_TAGS)}, got {self.group!r}")
         if self.kind == "winkler" and not self.normal_stiffness_pa_m > 0:
@@ -308,6 +308,7 @@ def solve(
     mound_material: Material = MOUND_DEFAULT,
     support: Support | None = None,
     options: SolverOptions | None = None,
+    rollers: Sequence[tuple[str, int]] = (),
 ) -> Solution:
     """Solve the linear-elastic structure under self-weight and the given loads.
 
@@ -318,6 +319,8 @@ def solve(
         mound_material: rubble of the ``mound`` cells (breakwater; default weightless, E 100 MPa).
         support: default: fixed ``base`` (``mound_bottom`` when there is a mound).
         options: discretisation and solver options.
+        rollers: (facet group, component) pairs with u_component = 0 (symmetry planes); use
+            ``Support(kind="none")`` when these alone hold the structure.
 
     Returns:
         The :class:`Solution`.
@@ -325,7 +328,7 @@ def solve(
     options = options or SolverOptions()
     if support is None:
         support = Support(group="mound_bottom" if "mound" in smesh.volume_groups else "base")
-    if support.group not in smesh.facet_groups:
+    if support.kind != "none" and support.group not in smesh.facet_groups:
         raise InputError(f"support.group: the mesh has no {support.group!r} faces "
                          f"(have {', '.join(smesh.facet_groups)})")
     mesh = smesh.mesh
@@ -356,6 +359,10 @@ def solve(
                 terms.append((ext, piecewise_linear_ufl(term, x), "exterior"))
             if inn:
                 terms.append((inn, piecewise_linear_ufl(term, x), "interior"))
+    for groups, _, _ in terms:
+        if not any(g in smesh.facet_groups for g in groups):
+            raise InputError(f"load: none of the facet groups {', '.join(groups)} exist in the mesh "
+                             f"(have {', '.join(smesh.facet_groups)})")
     u = dolfinx.fem.Function(V, name="displacement")
     sol = Solution(smesh, V, u, lam, mu, rho, materials, list(loads), terms, support, options,
                    "", 0, {}, V.dofmap.index_map.size_global * 3)
@@ -369,10 +376,14 @@ def solve(
         kn, kt = _winkler_constants(sol)
         dun, vn = ufl.dot(du, n), ufl.dot(v, n)
         a = a + (kn * dun * vn + kt * ufl.dot(du - dun * n, v - vn * n)) * sol.ds()(support_tag)
-    else:
+    elif support.kind == "fixed":
         facets = smesh.facet_tags.find(support_tag)
         dofs = dolfinx.fem.locate_dofs_topological(V, 2, facets)
         bcs.append(dolfinx.fem.dirichletbc(np.zeros(3, dtype=PETSc.ScalarType), dofs, V))
+    for group, comp in rollers:
+        facets = smesh.facet_tags.find(FACET_TAGS[group])
+        dofs = dolfinx.fem.locate_dofs_topological(V.sub(comp), 2, facets)
+        bcs.append(dolfinx.fem.dirichletbc(PETSc.ScalarType(0.0), dofs, V.sub(comp)))
     L = _rhs(sol, v)
     if L == 0:
         L = ufl.dot(dolfinx.fem.Constant(mesh, np.zeros(3, dtype=PETSc.ScalarType)), v) * ufl.dx(domain=mesh)
