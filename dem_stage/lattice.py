@@ -301,3 +301,44 @@ def mesh_lattice(mesh, spacing: float, name: str = "mesh") -> Lattice:
     return fcc_lattice(
         lambda p: points_inside_mesh(p, vertices, triangles), lo, hi, spacing, name
     )
+
+
+def boundary_faces(lattice: Lattice) -> np.ndarray:
+    """Triangles of the body surface (faces of exactly one quadruple), outward oriented.
+
+    Useful to turn a surface traction into consistent nodal forces (area/3 per vertex).
+
+    Args:
+        lattice: the QDEM lattice.
+
+    Returns:
+        Vertex indices, shape (k, 3); ``cross(x1 - x0, x2 - x0)`` points out of the body.
+    """
+    tets = lattice.tetrahedra
+    # Faces opposite vertex 0..3 of a positively oriented tetrahedron, outward ordered.
+    local = np.array([[1, 3, 2], [0, 2, 3], [0, 3, 1], [0, 1, 2]])
+    faces = tets[:, local].reshape(-1, 3)
+    key = np.sort(faces, axis=1)
+    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    return faces[counts[inverse.ravel()] == 1]
+
+
+def traction_forces(lattice: Lattice, select, traction) -> np.ndarray:
+    """Consistent nodal forces of a uniform traction on the selected surface triangles.
+
+    Args:
+        lattice: the QDEM lattice.
+        select: callable, triangle vertex positions (k, 3, 3) [m] -> bool (k,).
+        traction: traction vector, shape (3,) [Pa].
+
+    Returns:
+        Nodal forces, shape (n, 3) [N] (a third of traction * area to each triangle vertex).
+    """
+    faces = boundary_faces(lattice)
+    x = lattice.positions[faces]
+    chosen = np.asarray(select(x), dtype=bool)
+    faces, x = faces[chosen], x[chosen]
+    area = 0.5 * np.linalg.norm(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]), axis=1)
+    out = np.zeros((len(lattice.positions), 3))
+    np.add.at(out, faces.ravel(), np.repeat(area / 3.0, 3)[:, None] * np.asarray(traction, dtype=np.float64))
+    return out

@@ -524,6 +524,8 @@ class DemSystem:
         self._max_overlap = np.zeros(n)
         self._max_overlap_partner = np.zeros(n, dtype=np.int64)
         self._allocate_history(max(int(self.contact.history_capacity), 1))
+        # Contact detection is skipped when nothing can touch: one body, no walls, no fracture.
+        self._needs_contacts = bool(nb > 1 or self._planes or np.any(self.body_self_contact))
         law = contact_math.CONTACT_LAWS[self.contact.law]
         self._law = law
         e = float(self.contact.restitution)
@@ -609,6 +611,11 @@ class DemSystem:
         dm = np.stack([x[:, 1] - x[:, 0], x[:, 2] - x[:, 0], x[:, 3] - x[:, 0]], axis=2)
         self.element_dm_inv = np.linalg.inv(dm) if ne else np.zeros((0, 3, 3))
         self.element_alive = np.ones(ne, dtype=np.uint8)
+        self._has_failure = bool(np.any(self.element_criterion >= 0))
+        # Same-body contact only where quadruples can break (rigid and unbreakable bodies: never).
+        breakable = np.zeros(len(bodies), dtype=np.uint8)
+        breakable[np.unique(self.element_body[self.element_criterion >= 0])] = 1
+        self.body_self_contact = breakable
         self.element_force = np.zeros((ne, 4, 3))
         self.element_stress = np.zeros((ne, 6))
         self.element_failure_index = np.zeros(ne)
@@ -709,14 +716,26 @@ class DemSystem:
 
     def _compute_forces(self, dt_spring: float) -> None:
         """Contacts (with history update) and quadruple forces at the current state."""
+        if self._needs_contacts:
+            self._compute_contacts(dt_spring)
+        if len(self.tetrahedra):
+            cpu.compute_element_forces(
+                self.position, self.velocity, self.tetrahedra, self.element_alive, self.element_dm_inv,
+                self.element_volume, self.element_lambda, self.element_mu, self.element_damping_time,
+                self.element_tensile_strength, self.element_compressive_strength,
+                self.element_criterion, self.element_force, self.element_stress,
+                self.element_failure_index,
+            )
+
+    def _compute_contacts(self, dt_spring: float) -> None:
         nx, ny, nz, _ = self._build_cells()
         while True:
             old, new = self._hist[0], self._hist[1]
             cpu.compute_contact_forces(
                 self.position, self.velocity, self.omega, self.radius, self.inv_mass, self.compliance,
-                self.shear_compliance, self.body_id, self.body_rigid, self.active, self.bond_ptr,
-                self.bond_partner, self.bond_count, self._cell_of, self._cell_start, self._sorted,
-                nx, ny, nz, self.plane_point, self.plane_normal, self._law,
+                self.shear_compliance, self.body_id, self.body_self_contact, self.active,
+                self.bond_ptr, self.bond_partner, self.bond_count, self._cell_of, self._cell_start,
+                self._sorted, nx, ny, nz, self.plane_point, self.plane_normal, self._law,
                 float(self.contact.normal_stiffness), float(self._damping),
                 float(self.contact.tangential_stiffness_ratio), float(self.contact.friction),
                 float(dt_spring), old[0], old[1], old[2], new[0], new[1], new[2],
@@ -727,14 +746,6 @@ class DemSystem:
                 break
             self._grow_history()
         self._hist = [new, old]
-        if len(self.tetrahedra):
-            cpu.compute_element_forces(
-                self.position, self.velocity, self.tetrahedra, self.element_alive, self.element_dm_inv,
-                self.element_volume, self.element_lambda, self.element_mu, self.element_damping_time,
-                self.element_tensile_strength, self.element_compressive_strength,
-                self.element_criterion, self.element_force, self.element_stress,
-                self.element_failure_index,
-            )
 
     def _assemble_loads(self) -> None:
         """Per-body force/torque and per-particle totals, including the current external force."""
@@ -789,7 +800,7 @@ class DemSystem:
         self._sync_spheres()
         self.time += dt
         self.steps += 1
-        if self._has_failure and len(self.tetrahedra):
+        if self._has_failure:
             failed = np.flatnonzero((self.element_alive == 1) & (self.element_failure_index >= 1.0))
             if failed.size:
                 self._remove_elements(failed)
@@ -828,10 +839,6 @@ class DemSystem:
         self.finalize()
         self._compute_forces(0.0)
         self._assemble_loads()
-
-    @property
-    def _has_failure(self) -> bool:
-        return bool(np.any(self.element_criterion >= 0)) if self._final else False
 
     _stale = False
 

@@ -112,7 +112,7 @@ def compute_contact_forces(
     compliance,
     shear_compliance,
     body_id,
-    body_rigid,
+    body_self_contact,
     active,
     bond_ptr,
     bond_partner,
@@ -150,7 +150,7 @@ def compute_contact_forces(
     from ``hist_*_old`` by partner id, rotated onto the current tangent plane (magnitude kept),
     incremented by ``v_t dt`` and capped by Coulomb. Both spheres of a pair evaluate the same floating
     point operations on exactly negated vectors, so their forces are exactly opposite and their springs
-    stay exactly opposite. Pairs in the same rigid body, or bonded in the same QDEM body, are skipped.
+    stay exactly opposite. Pairs in the same rigid or unbreakable body, or bonded in the same QDEM body, are skipped.
 
     Args:
         position, velocity, omega: sphere centres [m], centre velocities [m/s], angular velocities
@@ -159,7 +159,9 @@ def compute_contact_forces(
         inv_mass: inverse mass of the owning body (rigid) or particle (QDEM), 0 if fixed, (n,) [1/kg].
         compliance: ``(1 - nu^2)/E`` [1/Pa], shape (n,).
         shear_compliance: ``(2 - nu)/G`` [1/Pa], shape (n,).
-        body_id: owning body, shape (n,) int64; body_rigid: 1 if body b is rigid, shape (nb,) uint8.
+        body_id: owning body, shape (n,) int64.
+        body_self_contact: 1 if spheres of body b may touch each other (breakable QDEM bodies, and
+            then only if not bonded), 0 for rigid and unbreakable bodies, shape (nb,) uint8.
         active: 1 if sphere takes part in contact, shape (n,) uint8.
         bond_ptr, bond_partner, bond_count: CSR of lattice bonds (intact quadruples per edge), int64.
         cell_of, cell_start, sorted_index: cell list from ``sort_by_cell``; n_cx, n_cy, n_cz: grid.
@@ -228,7 +230,7 @@ def compute_contact_forces(
                         if dx * dx + dy * dy + dz * dz >= reach * reach:
                             continue
                         if body_id[j] == bi:
-                            if body_rigid[bi] == 1:
+                            if body_self_contact[bi] == 0:
                                 continue
                             if _is_bonded(i, j, bond_ptr, bond_partner, bond_count):
                                 continue
