@@ -92,7 +92,7 @@ def tessellate(
         tets.append(verts[np.all(verts >= 0, axis=1)])
     # (b) octahedra around odd points, split into four tetrahedra along one diagonal. The z diagonal
     # is preferred; where one of its ends is missing (the octahedron is cut by a flat face of the
-    # solid) the x or y diagonal is used, so that the half or quarter octahedron that lies inside is
+    # solid) the y or x diagonal is used, so that the half or quarter octahedron that lies inside is
     # still tiled exactly and boxes are filled without gaps.
     odd = corners[parity == 1]
     axes = {
@@ -101,7 +101,7 @@ def tessellate(
         1: ([0, 1, 0], [0, -1, 0], ([0, 0, 1], [1, 0, 0], [0, 0, -1], [-1, 0, 0])),
     }
     taken = np.zeros(len(odd), dtype=bool)
-    for axis in (2, 0, 1):
+    for axis in (2, 1, 0):
         plus, minus, ring_offsets = axes[axis]
         top = at(odd + plus)
         bottom = at(odd + minus)
