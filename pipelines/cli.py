@@ -14,21 +14,11 @@ import sys
 COMMAND_MODULES = ("pipelines.commands", "pipelines.fem_check", "pipelines.study")
 
 
-def user_error_types() -> tuple[type[BaseException], ...]:
-    """The input-error types of every stage; the CLI reports them without a traceback."""
-    types_: list[type[BaseException]] = []
-    for mod, name in (
-        ("pipelines.errors", "ScenarioError"),
-        ("sph_core.errors", "InputError"),
-        ("dem_stage.errors", "InputError"),
-        ("fem_stage.errors", "InputError"),
-        ("coupling.errors", "InputError"),
-    ):
-        try:
-            types_.append(getattr(importlib.import_module(mod), name))
-        except (ImportError, AttributeError):
-            pass
-    return tuple(types_)
+def is_user_error(exc: BaseException) -> bool:
+    """True for the input-error types of every stage (``<package>.errors.InputError`` and
+    ``pipelines.errors.ScenarioError``); matched by name so the CLI need not import every stage."""
+    cls = type(exc)
+    return cls.__name__ in ("InputError", "ScenarioError") and cls.__module__.endswith("errors")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -50,10 +40,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    errors = user_error_types()
     try:
         return int(args.func(args) or 0)
-    except errors as exc:
+    except Exception as exc:
+        if not is_user_error(exc):
+            raise
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

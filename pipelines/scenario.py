@@ -24,7 +24,7 @@ class SphConfig:
     """Fluid discretisation and physics (DESIGN.md section 2)."""
 
     particle_spacing_m: float = field(default=0.01, metadata=meta("initial spacing dx [m]", gt=0))
-    smoothing_ratio: float = field(default=1.3, metadata=meta("h/dx [-]", gt=0.5, le=3.0))
+    smoothing_ratio: float = field(default=1.5, metadata=meta("h/dx [-]", gt=0.5, le=3.0))
     rho0_kg_m3: float = field(default=1000.0, metadata=meta("reference density", gt=0))
     kinematic_viscosity_m2_s: float = field(default=1.0e-6, metadata=meta("nu [m^2/s]", ge=0))
     sound_speed_factor: float = field(default=10.0, metadata=meta("c0 / v_max [-]", gt=0))
@@ -34,6 +34,9 @@ class SphConfig:
     cfl: float = field(default=0.2, metadata=meta("CFL number [-]", gt=0, le=1))
     shepard_interval: int = field(default=20, metadata=meta("steps between Shepard filters", ge=0))
     delta_sph: float = field(default=0.0, metadata=meta("delta-SPH coefficient (0 = off)", ge=0))
+    artificial_viscosity: float = field(
+        default=0.0, metadata=meta("Monaghan alpha (0 = off, as in the source method)", ge=0)
+    )
     gravity_m_s2: float = field(default=9.81, metadata=meta("magnitude of gravity [m/s^2]", ge=0))
 
 

@@ -47,6 +47,23 @@ def morris_viscous_factor(
     return (mu_a + mu_b) / (rho_a * rho_b * (r2 + 0.01 * h * h))
 
 
+def monaghan_viscous_factor(
+    v_dot_r: float, alpha: float, c0: float, h: float, rho_a: float, rho_b: float, r2: float
+) -> float:
+    """Monaghan (1992) artificial viscosity Pi_ab for approaching pairs (v_ab . r_ab < 0), else 0.
+
+    Pi_ab = -alpha c0 h (v_ab . r_ab) / (rho_mean (r^2 + 0.01 h^2)); the acceleration of a gains
+    -m_b Pi_ab grad_a W_ab. Off by default (alpha = 0); scenarios may use it to damp acoustic noise.
+
+    References:
+        Monaghan (1992), Annu. Rev. Astron. Astrophys. 30, 543-574,
+        doi:10.1146/annurev.aa.30.090192.002551.
+    """
+    if v_dot_r >= 0.0:
+        return 0.0
+    return -alpha * c0 * h * v_dot_r / (0.5 * (rho_a + rho_b) * (r2 + 0.01 * h * h))
+
+
 def delta_sph_factor(rho_a: float, rho_b: float, r2: float, h: float) -> float:
     """Molteni-Colagrossi density diffusion 2 (rho_a - rho_b) / (r^2 + 0.01 h^2).
 

@@ -42,6 +42,7 @@ class SphParameters:
         force_dt_factor: factor on sqrt(h / |a|max).
         shepard_interval: steps between Shepard density re-initialisations (0 = off).
         delta_sph: delta-SPH diffusion coefficient delta (0 = off; 0.1 is usual).
+        artificial_viscosity: Monaghan alpha (0 = off, the default of the source method).
         domain_lower, domain_upper: (3,) bounds of the cell grid [m]; periodic axes repeat exactly.
         periodic: (3,) periodic flag per axis.
         max_dt: upper bound on the time step [s].
@@ -49,7 +50,7 @@ class SphParameters:
 
     dim: int
     spacing: float
-    smoothing_ratio: float = 1.3
+    smoothing_ratio: float = 1.5
     rho0: float = 1000.0
     sound_speed: float = 20.0
     viscosity: float = 1.0e-3
@@ -59,6 +60,7 @@ class SphParameters:
     force_dt_factor: float = 0.25
     shepard_interval: int = 20
     delta_sph: float = 0.0
+    artificial_viscosity: float = 0.0
     domain_lower: tuple[float, float, float] = (0.0, 0.0, 0.0)
     domain_upper: tuple[float, float, float] = (1.0, 1.0, 0.0)
     periodic: tuple[bool, bool, bool] = (False, False, False)
@@ -340,7 +342,8 @@ class FluidSystem:
         backend.compute_acceleration(
             f.position, f.velocity, f.density, f.pressure, f.mass, self.fluid_cells.cell_start,
             s.position, s.velocity, s.density, s.pressure, s.volume, self.solid_cells.cell_start,
-            *self.grid.args(), p.h, self.norm, p.viscosity, self.gravity, f.acceleration,
+            *self.grid.args(), p.h, self.norm, p.viscosity, p.artificial_viscosity,
+            p.sound_speed, self.gravity, f.acceleration,
         )
 
     def compute_density_rate(self) -> None:
@@ -435,8 +438,9 @@ class FluidSystem:
     def interpolate(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Kernel-interpolated (pressure [Pa], fluid volume fraction [-]) at (3, m) points.
 
-        Uses the cell list of the last step (call after ``step`` or ``sort``).
+        Sorting here does not change the run: the next step's sort gives the same order.
         """
+        self.sort()  # the step's cell list is stale after the drift; re-sorting is idempotent
         pts = np.ascontiguousarray(points, dtype=np.float64)
         m = pts.shape[1]
         pressure = np.zeros(m)

@@ -27,6 +27,7 @@ tait_density = _jit_inline(fluid_math.tait_density)
 pressure_pair_factor = _jit_inline(fluid_math.pressure_pair_factor)
 morris_viscous_factor = _jit_inline(fluid_math.morris_viscous_factor)
 delta_sph_factor = _jit_inline(fluid_math.delta_sph_factor)
+monaghan_viscous_factor = _jit_inline(fluid_math.monaghan_viscous_factor)
 solid_contact_weight = _jit_inline(fluid_math.solid_contact_weight)
 
 
@@ -201,7 +202,7 @@ def compute_acceleration(
     f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
     s_pos, s_vel, s_rho, s_p, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len,
-    h, norm, mu, gravity, acc,
+    h, norm, mu, alpha_av, c0, gravity, acc,
 ):
     """Momentum rate of every fluid particle (WCSPH, DESIGN.md section 2).
 
@@ -217,6 +218,7 @@ def compute_acceleration(
         s_pos, s_vel: (3, ns) solid positions [m] and velocities [m/s].
         s_rho, s_p, s_volume: (ns,) solid density, pressure, volume [m^3].
         h: smoothing length [m]; norm: kernel normalisation; mu: dynamic viscosity [Pa s].
+        alpha_av: Monaghan artificial-viscosity coefficient (0 = off); c0: sound speed [m/s].
         gravity: (3,) [m/s^2].
         acc: (3, nf) output [m/s^2].
 
@@ -261,11 +263,19 @@ def compute_acceleration(
                         fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
                         m_b = f_mass[b]
                         rho_b = f_rho[b]
-                        fp = m_b * pressure_pair_factor(p_a, rho_a, f_p[b], rho_b) * fw
+                        vx = vxa - f_vel[0, b]
+                        vy = vya - f_vel[1, b]
+                        vz = vza - f_vel[2, b]
+                        pf = pressure_pair_factor(p_a, rho_a, f_p[b], rho_b)
+                        if alpha_av != 0.0:
+                            pf += monaghan_viscous_factor(
+                                vx * rx + vy * ry + vz * rz, alpha_av, c0, h, rho_a, rho_b, r2
+                            )
+                        fp = m_b * pf * fw
                         fv = m_b * morris_viscous_factor(mu, mu, rho_a, rho_b, r2, h) * fw * r2
-                        ax += -fp * rx + fv * (vxa - f_vel[0, b])
-                        ay += -fp * ry + fv * (vya - f_vel[1, b])
-                        az += -fp * rz + fv * (vza - f_vel[2, b])
+                        ax += -fp * rx + fv * vx
+                        ay += -fp * ry + fv * vy
+                        az += -fp * rz + fv * vz
                     for s in range(s_cell_start[c], s_cell_start[c + 1]):
                         rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
                         ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
@@ -276,11 +286,19 @@ def compute_acceleration(
                         fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
                         rho_s = s_rho[s]
                         m_s = rho_s * s_volume[s]
-                        fp = m_s * pressure_pair_factor(p_a, rho_a, s_p[s], rho_s) * fw
+                        vx = vxa - s_vel[0, s]
+                        vy = vya - s_vel[1, s]
+                        vz = vza - s_vel[2, s]
+                        pf = pressure_pair_factor(p_a, rho_a, s_p[s], rho_s)
+                        if alpha_av != 0.0:
+                            pf += monaghan_viscous_factor(
+                                vx * rx + vy * ry + vz * rz, alpha_av, c0, h, rho_a, rho_s, r2
+                            )
+                        fp = m_s * pf * fw
                         fv = m_s * morris_viscous_factor(mu, mu, rho_a, rho_s, r2, h) * fw * r2
-                        ax += -fp * rx + fv * (vxa - s_vel[0, s])
-                        ay += -fp * ry + fv * (vya - s_vel[1, s])
-                        az += -fp * rz + fv * (vza - s_vel[2, s])
+                        ax += -fp * rx + fv * vx
+                        ay += -fp * ry + fv * vy
+                        az += -fp * rz + fv * vz
         acc[0, a] = ax + gravity[0]
         acc[1, a] = ay + gravity[1]
         acc[2, a] = az + gravity[2]

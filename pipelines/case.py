@@ -1,0 +1,161 @@
+"""Build the particles of a scenario: tank walls, fluid blocks, fixed obstacles.
+
+All families share one lattice anchored at the tank's lower corner with spacing dx (particle
+centres at lower + (i + 1/2) dx), so fluid and walls fit together without gaps or overlaps.
+Obstacles are filled on a lattice anchored at their own lower corner, so their faces sit where the
+scenario puts them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipelines.errors import ScenarioError
+from pipelines.scenario import Block, Scenario
+from sph_core.fluid_math import tait_density
+from sph_core.system import FluidSystem, ParticleSet, SphParameters, make_particles
+
+
+@dataclass
+class Case:
+    """A scenario turned into particles and parameters."""
+
+    scenario: Scenario
+    params: SphParameters
+    fluid: ParticleSet
+    solids: ParticleSet
+    tank_lower: np.ndarray  # (3,) [m]
+    tank_upper: np.ndarray  # (3,) [m]
+
+    def system(self) -> FluidSystem:
+        """A fresh fluid system for this case."""
+        return FluidSystem(self.params, self.fluid, self.solids, solids_move=False)
+
+
+def _axis_counts(lower: np.ndarray, upper: np.ndarray, dx: float, dim: int) -> list[int]:
+    return [max(1, round((upper[k] - lower[k]) / dx)) for k in range(dim)]
+
+
+def lattice(lower: np.ndarray, counts: list[int], dx: float, start: list[int] | None = None):
+    """(3, n) points lower + (i + 1/2) dx for i = start .. start + counts - 1 per axis (z = 0 in 2-D)."""
+    dim = len(counts)
+    start = start or [0] * dim
+    axes = [lower[k] + (np.arange(start[k], start[k] + counts[k]) + 0.5) * dx for k in range(dim)]
+    grids = np.meshgrid(*axes, indexing="ij")
+    pts = np.zeros((3, grids[0].size))
+    for k in range(dim):
+        pts[k] = grids[k].ravel()
+    return pts
+
+
+def _inside(pts: np.ndarray, lower, upper, dim: int, pad: float = 0.0) -> np.ndarray:
+    mask = np.ones(pts.shape[1], dtype=bool)
+    for k in range(dim):
+        mask &= (pts[k] > lower[k] - pad) & (pts[k] < upper[k] + pad)
+    return mask
+
+
+def build_case(scn: Scenario, source: str = "scenario") -> Case:
+    """Particles and SPH parameters of ``scn``."""
+    dim = scn.dimension
+    v = scn.vertical_axis
+    s = scn.sph
+    dx = s.particle_spacing_m
+    h = s.smoothing_ratio * dx
+    layers = scn.tank.wall_layers or math.ceil(2.0 * h / dx - 1e-9)
+    lower = np.zeros(3)
+    upper = np.zeros(3)
+    lower[:dim] = scn.tank.lower_m
+    upper[:dim] = scn.tank.upper_m
+    periodic = list(scn.tank.periodic) or [False] * dim
+    counts = _axis_counts(lower, upper, dx, dim)
+    if min(counts) < 2:
+        raise ScenarioError(
+            f"{source}: key 'sph.particle_spacing_m': {dx} m is too coarse for the tank "
+            f"({list(scn.tank.lower_m)}..{list(scn.tank.upper_m)}); expected at least 2 particles "
+            "across every side"
+        )
+    upper_eff = lower.copy()
+    for k in range(dim):
+        upper_eff[k] = lower[k] + counts[k] * dx
+
+    # Tank walls: lattice extended by `layers` on every non-periodic side (not above an open top).
+    start, ext = [], []
+    for k in range(dim):
+        lo_pad = 0 if periodic[k] else layers
+        hi_pad = 0 if periodic[k] or (k == v and scn.tank.open_top) else layers
+        start.append(-lo_pad)
+        ext.append(counts[k] + lo_pad + hi_pad)
+    wall_pts = lattice(lower, ext, dx, start)
+    wall_pts = wall_pts[:, ~_inside(wall_pts, lower, upper_eff, dim)]
+
+    # Fluid blocks minus obstacles (fluid within dx/2 of an obstacle face is dropped as well).
+    grid_pts = lattice(lower, counts, dx)
+    fluid_mask = np.zeros(grid_pts.shape[1], dtype=bool)
+    top = np.zeros(grid_pts.shape[1])
+    for b in scn.fluid:
+        m = _inside(grid_pts, b.lower_m, b.upper_m, dim)
+        fluid_mask |= m
+        top[m] = np.maximum(top[m], b.upper_m[v])
+    obstacle_pts = [np.zeros((3, 0))]
+    for ob in scn.obstacle:
+        obstacle_pts.append(_obstacle_points(ob, dx, dim))
+        fluid_mask &= ~_inside(grid_pts, ob.lower_m, ob.upper_m, dim, pad=0.5 * dx)
+    fluid_pts = grid_pts[:, fluid_mask]
+    if fluid_pts.shape[1] == 0:
+        raise ScenarioError(f"{source}: the [[fluid]] blocks contain no particle at spacing {dx} m")
+    solid_pts = np.hstack([wall_pts, *obstacle_pts])
+
+    g = s.gravity_m_s2
+    c0 = s.sound_speed_factor * scn.expected_max_speed()
+    b_tait = c0 * c0 * s.rho0_kg_m3 / 7.0
+    depth = top[fluid_mask] - fluid_pts[v]
+    rho = np.array([tait_density(s.rho0_kg_m3 * g * d, s.rho0_kg_m3, b_tait) for d in depth])
+    vol = dx**dim
+    fluid = make_particles(fluid_pts, volume=np.full(fluid_pts.shape[1], vol), density=rho)
+    fluid.mass[:] = s.rho0_kg_m3 * vol  # mass rho0 dx^d; the hydrostatic density compresses it
+    ns = solid_pts.shape[1]
+    solids = make_particles(
+        solid_pts, volume=np.full(ns, vol), density=np.full(ns, s.rho0_kg_m3),
+        first_id=fluid.count, tag=np.full(ns, -1),
+    )
+
+    gravity = [0.0, 0.0, 0.0]
+    gravity[v] = -g
+    grid_lo = lower.copy()
+    grid_hi = upper_eff.copy()
+    for k in range(dim):
+        if not periodic[k]:
+            grid_lo[k] -= layers * dx
+            grid_hi[k] += layers * dx
+    headroom = scn.tank.headroom_m or 0.5 * (upper[v] - lower[v])
+    if scn.tank.open_top:
+        grid_hi[v] += headroom
+    params = SphParameters(
+        dim=dim,
+        spacing=dx,
+        smoothing_ratio=s.smoothing_ratio,
+        rho0=s.rho0_kg_m3,
+        sound_speed=c0,
+        viscosity=s.kinematic_viscosity_m2_s * s.rho0_kg_m3,
+        gravity=tuple(gravity),
+        cfl=s.cfl,
+        shepard_interval=s.shepard_interval,
+        delta_sph=s.delta_sph,
+        artificial_viscosity=s.artificial_viscosity,
+        domain_lower=tuple(grid_lo),
+        domain_upper=tuple(grid_hi),
+        periodic=tuple(bool(periodic[k]) if k < dim else False for k in range(3)),
+    )
+    return Case(scn, params, fluid, solids, lower, upper_eff)
+
+
+def _obstacle_points(ob: Block, dx: float, dim: int) -> np.ndarray:
+    lo = np.zeros(3)
+    hi = np.zeros(3)
+    lo[:dim] = ob.lower_m
+    hi[:dim] = ob.upper_m
+    return lattice(lo, _axis_counts(lo, hi, dx, dim), dx)

@@ -1,0 +1,243 @@
+"""Run-directory outputs: atomic files, probes.csv, ParaView snapshots (XDMF + HDF5), checkpoints.
+
+Every file a user reads is written atomically (temporary file in the same directory, then rename),
+so a killed run never leaves a half-written run.json, XDMF index or checkpoint. ``particles.h5``
+grows snapshot by snapshot; the XDMF index lists only snapshots that were completely written.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import tempfile
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from sph_core.system import ParticleSet
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Atomic text write."""
+    atomic_write_bytes(path, text.encode())
+
+
+def atomic_write_json(path: Path, data: Any) -> None:
+    """Atomic JSON write (indented, keys in insertion order)."""
+    atomic_write_text(path, json.dumps(data, indent=2, default=_json_default) + "\n")
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def provenance() -> dict[str, Any]:
+    """Git revision of the source tree and versions of the packages a result depends on."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        rev = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+            timeout=10, check=False,
+        ).stdout.strip() or "unknown"
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True, text=True, timeout=10, check=False,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        rev, dirty = "unknown", ""
+    versions = {}
+    for pkg in ("tsunami-damage", "numpy", "numba", "h5py", "dolfinx-solver-real", "gmsh",
+                "mpi4py", "meshio", "matplotlib", "rich", "numba-cuda"):
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            continue
+    return {"git_revision": rev, "git_dirty": bool(dirty), "versions": versions}
+
+
+class ProbeLog:
+    """``probes.csv``: ``time_s`` then one column per probe, one row per sample, SI units."""
+
+    def __init__(self, path: Path, names: list[str], resume_time: float | None = None) -> None:
+        self.path = path
+        header = ["time_s", *names]
+        if resume_time is not None and path.exists():
+            rows = self.read(path)
+            kept = [r for r in rows if r[0] <= resume_time + 1e-12]
+            text = ",".join(header) + "\n" + "".join(_csv_row(r) for r in kept)
+            atomic_write_text(path, text)
+        else:
+            atomic_write_text(path, ",".join(header) + "\n")
+        self._file = path.open("a", newline="")
+
+    @staticmethod
+    def read(path: Path) -> list[list[float]]:
+        """All data rows of a probes.csv."""
+        with path.open() as f:
+            reader = csv.reader(f)
+            next(reader, None)
+            return [[float(x) for x in row] for row in reader if row]
+
+    def write(self, time_s: float, values: list[float]) -> None:
+        """Append one sample (flushed, so an interrupted run keeps its rows)."""
+        self._file.write(_csv_row([time_s, *values]))
+        self._file.flush()
+
+    def close(self) -> None:
+        """Close the file."""
+        self._file.close()
+
+
+def _csv_row(values: list[float]) -> str:
+    return ",".join(repr(float(v)) for v in values) + "\n"
+
+
+class SnapshotWriter:
+    """Particle snapshots in ``particles.h5`` with a ``particles.xdmf`` index for ParaView.
+
+    Layout: ``/fluid/<k>/{position,velocity,density,pressure,id}`` per snapshot k and
+    ``/solid/{position,id}`` once (fixed solids) or per snapshot (moving solids).
+    """
+
+    def __init__(self, out_dir: Path, dim: int, resume_time: float | None = None) -> None:
+        self.h5_path = out_dir / "particles.h5"
+        self.xdmf_path = out_dir / "particles.xdmf"
+        self.dim = dim
+        self.times: list[float] = []
+        if resume_time is not None and self.h5_path.exists():
+            with h5py.File(self.h5_path, "a") as f:
+                for key in list(f.get("fluid", {}).keys()):
+                    t = float(f["fluid"][key].attrs["time_s"])
+                    if t > resume_time + 1e-12:
+                        del f["fluid"][key]
+                    else:
+                        self.times.append(t)
+                for key in list(f.get("solid_moving", {}).keys()):
+                    if float(f["solid_moving"][key].attrs["time_s"]) > resume_time + 1e-12:
+                        del f["solid_moving"][key]
+            self.times.sort()
+        elif self.h5_path.exists():
+            self.h5_path.unlink()
+
+    def write(self, time_s: float, fluid: ParticleSet, solids: ParticleSet, solids_move: bool,
+              extra: dict[str, np.ndarray] | None = None) -> None:
+        """Append one snapshot and rewrite the XDMF index atomically."""
+        k = len(self.times)
+        name = f"{k:06d}"
+        with h5py.File(self.h5_path, "a") as f:
+            g = f.require_group("fluid").create_group(name)
+            g.attrs["time_s"] = time_s
+            g["position"] = fluid.position.T
+            g["velocity"] = fluid.velocity.T
+            g["density"] = fluid.density
+            g["pressure"] = fluid.pressure
+            g["id"] = fluid.ids
+            for key, arr in (extra or {}).items():
+                g[key] = arr
+            if solids_move:
+                sg = f.require_group("solid_moving").create_group(name)
+                sg.attrs["time_s"] = time_s
+                sg["position"] = solids.position.T
+                sg["velocity"] = solids.velocity.T
+                sg["pressure"] = solids.pressure
+                sg["id"] = solids.ids
+            elif "solid" not in f:
+                sg = f.create_group("solid")
+                sg["position"] = solids.position.T
+                sg["pressure"] = solids.pressure
+                sg["id"] = solids.ids
+            f.flush()
+        self.times.append(time_s)
+        self._write_index(fluid.count, solids.count, solids_move, extra or {})
+
+    def _write_index(self, nf: int, ns: int, solids_move: bool, extra: dict) -> None:
+        h5 = self.h5_path.name
+        steps = []
+        for k, t in enumerate(self.times):
+            name = f"{k:06d}"
+            sgroup = f"solid_moving/{name}" if solids_move else "solid"
+            fluid_attrs = "".join(
+                _attr(n, f"fluid/{name}/{n}", nf, c)
+                for n, c in (("velocity", 3), ("density", 1), ("pressure", 1), ("id", 1))
+            ) + "".join(_attr(n, f"fluid/{name}/{n}", nf, 1) for n in extra)
+            steps.append(
+                f'    <Grid Name="t{name}" GridType="Collection" CollectionType="Spatial">\n'
+                f'      <Time Value="{t!r}"/>\n'
+                + _grid("fluid", f"fluid/{name}/position", nf, h5, fluid_attrs)
+                + _grid("solid", f"{sgroup}/position", ns, h5,
+                        _attr("pressure", f"{sgroup}/pressure", ns, 1))
+                + "    </Grid>\n"
+            )
+        text = (
+            '<?xml version="1.0" ?>\n<Xdmf Version="2.0">\n <Domain>\n'
+            '  <Grid Name="particles" GridType="Collection" CollectionType="Temporal">\n'
+            + "".join(steps)
+            + "  </Grid>\n </Domain>\n</Xdmf>\n"
+        )
+        atomic_write_text(self.xdmf_path, text.replace("@H5@", h5))
+
+
+def _grid(name: str, pos: str, n: int, h5: str, attrs: str) -> str:
+    return (
+        f'      <Grid Name="{name}" GridType="Uniform">\n'
+        f'        <Topology TopologyType="Polyvertex" NumberOfElements="{n}"/>\n'
+        f'        <Geometry GeometryType="XYZ">\n'
+        f'          <DataItem Dimensions="{n} 3" NumberType="Float" Precision="8" Format="HDF">'
+        f"@H5@:/{pos}</DataItem>\n"
+        f"        </Geometry>\n{attrs}      </Grid>\n"
+    )
+
+
+def _attr(name: str, path: str, n: int, comps: int) -> str:
+    kind = "Vector" if comps == 3 else "Scalar"
+    dims = f"{n} 3" if comps == 3 else f"{n}"
+    number = "Int" if name == "id" else "Float"
+    return (
+        f'        <Attribute Name="{name}" AttributeType="{kind}" Center="Node">\n'
+        f'          <DataItem Dimensions="{dims}" NumberType="{number}" Precision="8" Format="HDF">'
+        f"@H5@:/{path}</DataItem>\n        </Attribute>\n"
+    )
+
+
+def save_checkpoint(path: Path, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
+    """Atomically write a checkpoint: named arrays and a JSON-able ``meta`` dict."""
+    import io
+
+    buf = io.BytesIO()
+    np.savez(buf, __meta__=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), **arrays)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def load_checkpoint(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Arrays and meta of a checkpoint written by ``save_checkpoint``."""
+    with np.load(path) as data:
+        meta = json.loads(bytes(data["__meta__"]).decode())
+        arrays = {k: data[k].copy() for k in data.files if k != "__meta__"}
+    return arrays, meta

@@ -1,0 +1,101 @@
+"""PNG plots written next to the data in ``<run>/plots/`` (matplotlib, Agg backend)."""
+
+from __future__ import annotations
+
+import csv
+import math
+from importlib import resources
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from pipelines.output import ProbeLog  # noqa: E402
+from pipelines.scenario import Scenario  # noqa: E402
+
+
+def reference_table(name: str) -> list[dict[str, float]]:
+    """Rows of a shipped reference CSV (comment lines start with '#')."""
+    text = resources.files("pipelines.reference").joinpath(name).read_text()
+    lines = [ln for ln in text.splitlines() if ln and not ln.startswith("#")]
+    reader = csv.DictReader(lines)
+    return [{k: float(v) for k, v in row.items()} for row in reader]
+
+
+def martin_moyce_reference(n2: float) -> tuple[list[float], list[float]]:
+    """(T, Z) of Martin & Moyce (1952) for n^2 = 1 or 2, T as defined in the data file."""
+    name = "martin_moyce_1952_n2_1.csv" if abs(n2 - 1) < 0.25 else "martin_moyce_1952_n2_2.csv"
+    rows = reference_table(name)
+    return [r["T"] for r in rows], [r["Z"] for r in rows]
+
+
+def front_nondimensional(scn: Scenario, t: list[float], x: list[float]) -> tuple[list, list]:
+    """(T, Z) of a dam-break front: Z = x/a; T = t sqrt(g/a) (n^2=1) or t sqrt(2g/a) (n^2=2)."""
+    db = scn.dam_break
+    a = db.column_width_m
+    n2 = db.height / a
+    g = scn.sph.gravity_m_s2
+    scale = math.sqrt(g / a) * (math.sqrt(2.0) if abs(n2 - 2) < 0.25 else 1.0)
+    return [ti * scale for ti in t], [xi / a for xi in x]
+
+
+def write_plots(scn: Scenario, out_dir: Path) -> list[Path]:
+    """All plots of a run: one per probe kind, and front.png with reference data for dam breaks."""
+    path = out_dir / "probes.csv"
+    if not path.exists():
+        return []
+    rows = ProbeLog.read(path)
+    if not rows:
+        return []
+    plot_dir = out_dir / "plots"
+    plot_dir.mkdir(exist_ok=True)
+    t = [r[0] for r in rows]
+    written = []
+    kinds = {"pressure": ("pressure [Pa]", "pressure.png"), "height": ("water height [m]", "height.png")}
+    for kind, (label, fname) in kinds.items():
+        cols = [(i + 1, p.name) for i, p in enumerate(scn.probe) if p.kind == kind]
+        if not cols:
+            continue
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for i, name in cols:
+            ax.plot(t, [r[i] for r in rows], label=name, lw=1)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(label)
+        ax.legend(fontsize=8, ncol=2)
+        ax.grid(alpha=0.3)
+        ax.set_title(f"{scn.name}: {kind} probes")
+        written.append(_save(fig, plot_dir / fname))
+    fronts = [i + 1 for i, p in enumerate(scn.probe) if p.kind == "front"]
+    if fronts:
+        i = fronts[0]
+        x = [r[i] for r in rows]
+        fig, ax = plt.subplots(figsize=(6, 4))
+        if scn.dam_break is not None:
+            tt, zz = front_nondimensional(scn, t, x)
+            ax.plot(tt, zz, "-", label="SPH")
+            n2 = scn.dam_break.height / scn.dam_break.column_width_m
+            rt, rz = martin_moyce_reference(n2)
+            ax.plot(rt, rz, "o", mfc="none", label=f"Martin & Moyce (1952), n$^2$ = {n2:g}")
+            ax.set_xlabel("T")
+            ax.set_ylabel("Z = x / a")
+            ax.set_xlim(0, max(rt) * 1.05)
+        else:
+            ax.plot(t, x, "-", label="SPH")
+            ax.set_xlabel("time [s]")
+            ax.set_ylabel("front position [m]")
+        ax.legend()
+        ax.grid(alpha=0.3)
+        ax.set_title(f"{scn.name}: surge front")
+        written.append(_save(fig, plot_dir / "front.png"))
+    return written
+
+
+def _save(fig, path: Path) -> Path:
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.tight_layout()
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+    return path

@@ -1,0 +1,241 @@
+"""The run loop: step the system, sample probes, write snapshots and checkpoints, show progress.
+
+A run directory holds ``run.json``, ``probes.csv``, ``particles.h5`` + ``particles.xdmf``,
+``checkpoint.npz`` and ``plots/``. ``run.json`` is written at the start (status ``running``) and
+rewritten at the end with the step count, wall time, particle-steps per second and exit status, so
+a killed run is recognisable and can be resumed with ``--restart``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numba
+import numpy as np
+
+from pipelines.case import Case, build_case
+from pipelines.config import to_dict
+from pipelines.errors import ScenarioError
+from pipelines.output import (
+    ProbeLog,
+    SnapshotWriter,
+    atomic_write_json,
+    load_checkpoint,
+    provenance,
+    save_checkpoint,
+)
+from pipelines.probes import ProbeSet
+from pipelines.progress import ProgressReporter
+from pipelines.scenario import Scenario
+from sph_core.system import FluidSystem, ParticleSet
+
+_PARTICLE_FIELDS = ("position", "velocity", "density", "mass", "volume", "ids", "acceleration",
+                    "pressure", "tag")
+
+
+class SimulationUnstable(RuntimeError):
+    """The state became unphysical; outputs so far and the last checkpoint are kept."""
+
+
+@dataclass
+class RunResult:
+    """What a finished (or stopped) run reports."""
+
+    out_dir: Path
+    status: str
+    steps: int
+    sim_time_s: float
+    wall_s: float
+    particle_steps_per_s: float
+    message: str = ""
+
+
+class Runner:
+    """Runs one scenario into one run directory."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        out_dir: Path,
+        *,
+        source: str = "scenario",
+        threads: int | None = None,
+        max_steps: int | None = None,
+        quiet: bool = False,
+        restart: Path | None = None,
+        snapshots: bool = True,
+    ) -> None:
+        self.scenario = scenario
+        self.out_dir = Path(out_dir)
+        self.source = source
+        self.threads = threads or numba.config.NUMBA_NUM_THREADS
+        if threads is not None:
+            if not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
+                raise ScenarioError(
+                    f"--threads: expected 1..{numba.config.NUMBA_NUM_THREADS}, got {threads}"
+                )
+            numba.set_num_threads(threads)
+        self.max_steps = max_steps
+        self.quiet = quiet
+        self.restart = restart
+        self.snapshots = snapshots
+        self.case: Case = build_case(scenario, source)
+        self.system: FluidSystem = self.case.system()
+        tl, tu = self.case.tank_lower, self.case.tank_upper
+        self.probes = ProbeSet(scenario.probe, scenario.dimension, tl, tu, scenario.sph.particle_spacing_m)
+        self.checkpoint_path = self.out_dir / "checkpoint.npz"
+
+    # ---- checkpoints ----------------------------------------------------------------------------
+    def _state_arrays(self) -> dict[str, np.ndarray]:
+        arrays = {}
+        for fam, ps in (("fluid", self.system.fluid), ("solid", self.system.solids)):
+            for name in _PARTICLE_FIELDS:
+                arrays[f"{fam}.{name}"] = getattr(ps, name)
+        return arrays
+
+    def _restore(self, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
+        for fam in ("fluid", "solid"):
+            ps = ParticleSet(**{n: arrays[f"{fam}.{n}"] for n in _PARTICLE_FIELDS})
+            if fam == "fluid":
+                self.system.fluid = ps
+            else:
+                self.system.solids = ps
+        self.system.time = meta["time_s"]
+        self.system.step_count = meta["steps"]
+
+    def _checkpoint(self, next_times: dict[str, float]) -> None:
+        save_checkpoint(
+            self.checkpoint_path,
+            self._state_arrays(),
+            {"time_s": self.system.time, "steps": self.system.step_count, "next": next_times,
+             "scenario": to_dict(self.scenario)},
+        )
+
+    # ---- main loop ------------------------------------------------------------------------------
+    def run(self) -> RunResult:
+        """Run to t_end (or max_steps); returns the result summary."""
+        scn = self.scenario
+        tcfg = scn.time
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        sysm = self.system
+        resume_time = None
+        next_times = {"probe": 0.0, "output": 0.0, "checkpoint": tcfg.checkpoint_interval_s}
+        if self.restart is not None:
+            if not Path(self.restart).is_file():
+                raise ScenarioError(f"--restart {self.restart}: checkpoint file not found")
+            arrays, meta = load_checkpoint(Path(self.restart))
+            if meta.get("scenario") != to_dict(scn):
+                raise ScenarioError(
+                    f"--restart {self.restart}: the checkpoint was written by a different scenario"
+                    " (same scenario and --set options expected)"
+                )
+            self._restore(arrays, meta)
+            next_times = meta["next"]
+            resume_time = sysm.time
+        probe_log = ProbeLog(self.out_dir / "probes.csv", self.probes.names, resume_time)
+        snaps = SnapshotWriter(self.out_dir, scn.dimension, resume_time) if self.snapshots else None
+        info = self._run_info("running", 0, 0.0)
+        atomic_write_json(self.out_dir / "run.json", info)
+
+        status, message = "completed", ""
+        start_steps = sysm.step_count
+        wall0 = time.perf_counter()
+        t_end = tcfg.t_end_s
+        eps = 1e-12
+        progress = ProgressReporter(t_end, quiet=self.quiet, label=scn.name)
+        try:
+            with progress:
+                while sysm.time < t_end - eps:
+                    if self.max_steps is not None and sysm.step_count - start_steps >= self.max_steps:
+                        status = "stopped (max steps)"
+                        break
+                    if sysm.time >= next_times["probe"] - eps:
+                        probe_log.write(sysm.time, self.probes.sample(sysm))
+                        next_times["probe"] += tcfg.probe_interval_s
+                    if snaps is not None and sysm.time >= next_times["output"] - eps:
+                        self._snapshot(snaps)
+                        next_times["output"] += tcfg.output_interval_s
+                    if sysm.time >= next_times["checkpoint"] - eps:
+                        self._checkpoint(next_times)
+                        next_times["checkpoint"] += tcfg.checkpoint_interval_s
+                    sysm.step(dt_max=t_end - sysm.time)
+                    if sysm.step_count % 50 == 0:
+                        self._check_health()
+                    progress.update(sysm.time, sysm.step_count - start_steps)
+            self._check_health()
+            probe_log.write(sysm.time, self.probes.sample(sysm))
+            if snaps is not None:
+                self._snapshot(snaps)
+        except SimulationUnstable as exc:
+            status, message = "failed (unstable)", str(exc)
+        except KeyboardInterrupt:
+            status, message = "interrupted", "killed by the user; resume with --restart"
+            self._checkpoint(next_times)
+            raise
+        finally:
+            probe_log.close()
+            wall = time.perf_counter() - wall0
+            steps = sysm.step_count - start_steps
+            info = self._run_info(status, steps, wall, message)
+            atomic_write_json(self.out_dir / "run.json", info)
+        self._checkpoint(next_times)
+        return RunResult(self.out_dir, status, steps, sysm.time, wall,
+                         info["particle_steps_per_second"], message)
+
+    def _snapshot(self, snaps: SnapshotWriter) -> None:
+        s = self.system
+        s.compute_pressures()
+        snaps.write(s.time, s.fluid, s.solids, s.solids_move)
+
+    def _check_health(self) -> None:
+        problem = self.system.check_health()
+        if problem is None:
+            problem = self._leak_check()
+        if problem is not None:
+            raise SimulationUnstable(f"t = {self.system.time:.6g} s, step {self.system.step_count}:"
+                                     f" {problem}")
+
+    def _leak_check(self) -> str | None:
+        """A diagnostic if a fluid particle crossed a tank wall (through the wall layers)."""
+        f = self.system.fluid.position
+        dim = self.scenario.dimension
+        dx = self.scenario.sph.particle_spacing_m
+        periodic = list(self.scenario.tank.periodic) or [False] * dim
+        lo, hi = self.case.tank_lower, self.case.tank_upper
+        for k in range(dim):
+            if periodic[k]:
+                continue
+            if f[k].min() < lo[k] - 0.5 * dx:
+                return f"a fluid particle left the tank through the wall at {'xyz'[k]} = {lo[k]}"
+            if (k != dim - 1 or not self.scenario.tank.open_top) and f[k].max() > hi[k] + 0.5 * dx:
+                return f"a fluid particle left the tank through the wall at {'xyz'[k]} = {hi[k]}"
+        return None
+
+    def _run_info(self, status: str, steps: int, wall: float, message: str = "") -> dict[str, Any]:
+        s = self.system
+        n_all = s.fluid.count + s.solids.count
+        return {
+            "scenario": to_dict(self.scenario),
+            "scenario_source": self.source,
+            "status": status,
+            "message": message,
+            "backend": "cpu",
+            "precision": "float64",
+            "threads": self.threads,
+            "mpi_ranks": 1,
+            "particles": {"fluid": s.fluid.count, "solid": s.solids.count, "total": n_all},
+            "sph": {"h_m": s.params.h, "sound_speed_m_s": s.params.sound_speed,
+                    "b_tait_pa": s.params.b_tait},
+            "steps": steps,
+            "total_steps": s.step_count,
+            "sim_time_s": s.time,
+            "wall_time_s": wall,
+            "particle_steps_per_second": n_all * steps / wall if wall > 0 else math.nan,
+            "phase_seconds": dict(s.timer.seconds),
+            "restart": str(self.restart) if self.restart else None,
+            **provenance(),
+        }
