@@ -298,9 +298,21 @@ def mesh_lattice(mesh, spacing: float, name: str = "mesh") -> Lattice:
         triangles = uniq[counts == 1]
     lo = vertices.min(axis=0)
     hi = vertices.max(axis=0)
-    return fcc_lattice(
-        lambda p: points_inside_mesh(p, vertices, triangles), lo, hi, spacing, name
-    )
+    tol = 1e-7 * spacing
+    corners = tol * np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)])
+
+    def inside(p: np.ndarray) -> np.ndarray:
+        # Lattice points on the surface itself (flat faces of CAD shapes) are ambiguous for the ray
+        # test; they count as inside when a point 1e-7 d away along some diagonal is inside.
+        mask = points_inside_mesh(p, vertices, triangles)
+        for offset in corners:
+            rest = ~mask
+            if not np.any(rest):
+                break
+            mask[rest] = points_inside_mesh(p[rest] + offset, vertices, triangles)
+        return mask
+
+    return fcc_lattice(inside, lo, hi + tol, spacing, name)
 
 
 def boundary_faces(lattice: Lattice) -> np.ndarray:
@@ -316,7 +328,7 @@ def boundary_faces(lattice: Lattice) -> np.ndarray:
     """
     tets = lattice.tetrahedra
     # Faces opposite vertex 0..3 of a positively oriented tetrahedron, outward ordered.
-    local = np.array([[1, 3, 2], [0, 2, 3], [0, 3, 1], [0, 1, 2]])
+    local = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]])
     faces = tets[:, local].reshape(-1, 3)
     key = np.sort(faces, axis=1)
     _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)

@@ -1,0 +1,46 @@
+"""Contact stage of DemSystem: Newton's third law, contact history kept across re-sorting."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dem_stage import ContactModel, DemSystem
+
+
+@pytest.mark.parametrize("law", ["hertz", "linear"])
+def test_pair_forces_are_equal_and_opposite(law):
+    rng = np.random.default_rng(11)
+    contact = ContactModel(law=law, restitution=0.4, friction=0.5, normal_stiffness=1e5, reference_speed=2.0)
+    s = DemSystem(contact, gravity=(0, 0, 0), initial_overlap_tolerance=0.3)
+    # A jittered, pre-compressed cubic block of spheres of mixed sizes with random motion.
+    for i in range(5):
+        for j in range(5):
+            for k in range(5):
+                c = 0.08 * np.array([i, j, k]) + 0.005 * rng.random(3)
+                s.add_sphere(c, 0.04 + 0.005 * rng.random(), density=1000.0, youngs_modulus=1e7,
+                             velocity=rng.normal(size=3), omega=rng.normal(size=3) * 5)
+    s.advance(0.002)
+    f = s.contact_force
+    moment = np.cross(s.position, f) + s.contact_torque
+    assert np.count_nonzero(np.linalg.norm(f, axis=1)) > 100  # many contacts
+    scale = np.abs(f).max()
+    assert np.abs(f.sum(axis=0)).max() < 1e-12 * scale * len(f)
+    assert np.abs(moment.sum(axis=0)).max() < 1e-12 * scale * len(f)
+
+
+def test_tangential_history_survives_resorting():
+    # A sphere held by static friction on a tilted-gravity plane while other spheres stream through
+    # the cell grid (changing the cell ordering and grid extent every step): its tangential spring
+    # must keep holding it (no slip), which fails if the history were keyed by the cell position.
+    contact = ContactModel(law="hertz", restitution=0.3, friction=0.5, reference_speed=1.0)
+    s = DemSystem(contact, gravity=(3.0, 0.0, -9.81))
+    s.add_plane([0, 0, 0], [0, 0, 1])
+    s.add_clump([[0, 0, 0.05], [0.08, 0, 0.05]], [0.05, 0.05], density=2000.0, youngs_modulus=1e8, name="block")
+    for k in range(20):
+        s.add_sphere([-0.5 + 0.06 * k, 0.5, 0.3 + 0.1 * (k % 3)], 0.02, density=1000.0,
+                     velocity=(0.0, -3.0, 0.0), youngs_modulus=1e8)
+    s.advance(0.3)
+    start = s.body_position[0].copy()
+    s.advance(0.3)
+    assert np.linalg.norm(s.body_position[0] - start) < 1e-6

@@ -1,0 +1,126 @@
+"""QDEM pieces: FCC lattices and tessellation, surface marking, mesh filling, element forces."""
+
+from __future__ import annotations
+
+import math
+
+import meshio
+import numpy as np
+import pytest
+
+from dem_stage import DemSystem, box_lattice, cylinder_lattice, mesh_lattice
+from dem_stage.lattice import boundary_faces, traction_forces
+from dem_stage.qdem_math import lame_parameters, tetra_forces, tetra_volume
+
+SQRT2 = math.sqrt(2.0)
+
+
+def _volumes(lattice):
+    return np.array([tetra_volume(lattice.positions[t]) for t in lattice.tetrahedra])
+
+
+def test_box_is_tiled_exactly_by_positive_quadruples():
+    lat = box_lattice([0, 0, 0], [0.4, 0.2, 0.6], 0.05 * SQRT2)
+    vol = _volumes(lat)
+    assert np.all(vol > 0)
+    assert vol.sum() == pytest.approx(0.4 * 0.2 * 0.6, rel=1e-12)
+    # FCC nearest-neighbour distance is the spacing; no two particles closer.
+    d = np.linalg.norm(lat.positions[:, None] - lat.positions[None], axis=2)
+    np.fill_diagonal(d, np.inf)
+    assert d.min() == pytest.approx(0.05 * SQRT2, rel=1e-12)
+    # Surface particles are exactly those on the box faces.
+    p = lat.positions
+    on_face = np.any((np.abs(p) < 1e-9) | (np.abs(p - [0.4, 0.2, 0.6]) < 1e-9), axis=1)
+    assert np.array_equal(lat.surface, on_face)
+    # The boundary triangles are outward oriented and cover the box surface area.
+    faces = boundary_faces(lat)
+    x = p[faces]
+    normal = np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])
+    outward = np.einsum("ij,ij->i", normal, x.mean(axis=1) - [0.2, 0.1, 0.3])
+    assert np.all(outward > 0)
+    assert 0.5 * np.linalg.norm(normal, axis=1).sum() == pytest.approx(2 * (0.08 + 0.24 + 0.12), rel=1e-12)
+
+
+def test_cylinder_and_mesh_lattices(tmp_path):
+    cyl = cylinder_lattice([0, 0, 0], [0, 0, 1], 0.2, 0.5, 0.04)
+    r = np.linalg.norm(cyl.positions[:, :2], axis=1)
+    assert r.max() <= 0.2 + 1e-9 and cyl.positions[:, 2].min() >= -1e-9
+    exact = math.pi * 0.2**2 * 0.5
+    # Quadruples are kept only when all four vertices are inside, so the staircase surface loses
+    # about half a lattice step all round; refining the lattice must converge towards the volume.
+    finer = cylinder_lattice([0, 0, 0], [0, 0, 1], 0.2, 0.5, 0.02)
+    assert 0.7 * exact < _volumes(cyl).sum() < _volumes(finer).sum() < exact
+    # A closed STL cube filled through meshio gives the same particles as the box filler.
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]]) * 0.3
+    tri = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4], [1, 2, 6], [1, 6, 5],
+                    [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]])
+    path = tmp_path / "cube.stl"
+    meshio.write(path, meshio.Mesh(v, [("triangle", tri)]), binary=False)
+    from_mesh = mesh_lattice(str(path), 0.05 * SQRT2)
+    from_box = box_lattice([0, 0, 0], [0.3, 0.3, 0.3], 0.05 * SQRT2)
+    assert len(from_mesh.positions) == len(from_box.positions)
+    assert _volumes(from_mesh).sum() == pytest.approx(0.027, rel=1e-9)
+
+
+def test_element_forces_balance_and_patch_test():
+    rng = np.random.default_rng(5)
+    lam, mu = lame_parameters(2.0e9, 0.3)
+    rest = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float) * 0.1 + rng.normal(size=(4, 3)) * 0.01
+    dm = np.stack([rest[1] - rest[0], rest[2] - rest[0], rest[3] - rest[0]], axis=1)
+    dm_inv = np.linalg.inv(dm)
+    grad = 1e-6 * rng.normal(size=(3, 3))
+    x = rest @ (np.eye(3) + grad).T
+    force = np.zeros((4, 3))
+    stress = np.zeros(6)
+    vol = tetra_volume(rest)
+    tetra_forces(x, np.zeros((4, 3)), np.arange(4), dm_inv, vol, lam, mu, 0.0, force, stress)
+    assert np.abs(force.sum(axis=0)).max() < 1e-12 * np.abs(force).max()
+    eps = 0.5 * (grad + grad.T)
+    sigma = lam * np.trace(eps) * np.eye(3) + 2 * mu * eps
+    got = np.array([[stress[0], stress[3], stress[5]], [stress[3], stress[1], stress[4]], [stress[5], stress[4], stress[2]]])
+    assert np.allclose(got, sigma, rtol=0, atol=1e-5 * np.abs(sigma).max())
+    # Energy consistency: the force is minus the gradient of the stored energy (central difference).
+    def energy(pos):
+        f = np.stack([pos[1] - pos[0], pos[2] - pos[0], pos[3] - pos[0]], axis=1) @ dm_inv
+        e = 0.5 * (f.T @ f - np.eye(3))
+        return vol * (0.5 * lam * np.trace(e) ** 2 + mu * np.sum(e * e))
+    h = 1e-9
+    xp = x.copy()
+    xp[2, 1] += h
+    xm = x.copy()
+    xm[2, 1] -= h
+    assert -(energy(xp) - energy(xm)) / (2 * h) == pytest.approx(force[2, 1], rel=1e-4)
+
+
+def test_lumped_mass_and_fixed_particles():
+    lat = box_lattice([0, 0, 0], [0.4, 0.2, 0.2], 0.05 * SQRT2)
+    s = DemSystem(gravity=(0, 0, -9.81))
+    s.add_qdem_body(lat, density=1500.0, youngs_modulus=1e7, poisson_ratio=0.25,
+                    fixed=lambda p: p[:, 0] < 1e-9)
+    s.finalize()
+    assert s.mass.sum() == pytest.approx(1500.0 * 0.4 * 0.2 * 0.2, rel=1e-12)
+    x0 = s.position.copy()
+    s.advance(0.01)
+    clamped = x0[:, 0] < 1e-9
+    assert np.array_equal(s.position[clamped], x0[clamped])
+    assert np.all(s.position[~clamped, 2] < x0[~clamped, 2])
+    # Traction helper: total force equals traction times area.
+    f = traction_forces(lat, lambda x: np.all(np.abs(x[:, :, 0] - 0.4) < 1e-9, axis=1), [0, 0, 2.0])
+    assert f[:, 2].sum() == pytest.approx(2.0 * 0.04, rel=1e-12)
+
+
+def test_qdem_block_rests_on_plane_and_on_sphere_contact():
+    lat = box_lattice([0, 0, 0.0354], [0.2, 0.2, 0.2354], 0.05 * SQRT2)
+    s = DemSystem()
+    s.add_plane([0, 0, 0], [0, 0, 1])
+    s.add_qdem_body(lat, density=1000.0, youngs_modulus=1e6, poisson_ratio=0.3, damping_time=1e-3, name="block")
+    ball = s.add_sphere([0.1, 0.1, 0.33], 0.05, density=1000.0, youngs_modulus=1e6)
+    s.finalize()
+    s.advance(0.6)
+    # The block carries itself and the ball: plane reaction = total weight (static, damped).
+    weight = 9.81 * (s.mass.sum())
+    # Block-ball contacts cancel in the sum; what is left is the plane reaction.
+    assert s.contact_force[:, 2].sum() == pytest.approx(weight, rel=1e-2)
+    assert s.position[s.body_id == 1, 2].min() > 0.0
+    assert s.body_position[ball, 2] == pytest.approx(0.2354 + 0.0354 + 0.05, abs=0.01)
+    assert np.abs(s.velocity).max() < 1e-2
