@@ -284,13 +284,18 @@ class FluidSystem:
         fluid: fluid particle family (mass = rho0 dx^dim, density possibly hydrostatic).
         solids: solid particle family (volume dx^dim, velocity v_s, acceleration a_s).
         solids_move: if False, solids are sorted once and never moved by this system.
+        track_solid_forces: if True, every step stores in ``solid_force`` (3, ns) [N] the force of
+            the fluid on each solid particle (pressure, viscosity and the velocity-correction
+            reaction), in the current (cell-sorted) order of ``solids``; map it to bodies through
+            ``solids.tag``/``solids.ids``. The SPH-DEM coupling drives solid kinematics from it.
     """
 
     #: interaction passes per step (solid pressure, momentum, velocity correction, continuity)
     PASSES_PER_STEP = 4
 
     def __init__(
-        self, params: SphParameters, fluid: ParticleSet, solids: ParticleSet, solids_move: bool
+        self, params: SphParameters, fluid: ParticleSet, solids: ParticleSet, solids_move: bool,
+        track_solid_forces: bool = False,
     ) -> None:
         params.validate()
         if fluid.count == 0:
@@ -311,6 +316,8 @@ class FluidSystem:
         self.drho_dt = np.zeros(fluid.count)
         self.correction_share = np.ones(fluid.count)
         self._solids_sorted = False
+        self.track_solid_forces = track_solid_forces
+        self.solid_force = np.zeros((3, solids.count))
 
     def sort(self) -> None:
         """Cell-sort the fluid, and the solids when they move (or were never sorted)."""
@@ -392,6 +399,26 @@ class FluidSystem:
             self.correction_share,
         )
 
+    def _compute_solid_forces(self) -> None:
+        p = self.params
+        f, s = self.fluid, self.solids
+        if self.solid_force.shape[1] != s.count:
+            self.solid_force = np.zeros((3, s.count))
+        backend.compute_solid_forces(
+            s.position, s.velocity, s.density, s.pressure, s.volume, f.position, f.velocity,
+            f.density, f.pressure, f.mass, self.fluid_cells.cell_start, *self.grid.args(), p.h,
+            self.norm, p.viscosity, p.artificial_viscosity, p.sound_speed, self.solid_force,
+        )
+
+    def _add_correction_forces(self, v_pred: np.ndarray, dt: float) -> None:
+        p = self.params
+        f, s = self.fluid, self.solids
+        backend.add_solid_correction_forces(
+            s.position, s.velocity, s.volume, f.position, v_pred, f.mass, self.correction_share,
+            self.fluid_cells.cell_start, *self.grid.args(), p.h, self.norm, p.spacing, dt,
+            self.solid_force,
+        )
+
     def step(self, dt_max: float | None = None) -> float:
         """Advance one time step; returns the dt used [s]."""
         t = self.timer
@@ -404,6 +431,8 @@ class FluidSystem:
             self.shepard_filter()
         self.compute_pressures()
         self.compute_acceleration()
+        if self.track_solid_forces:
+            self._compute_solid_forces()
         t.start("integration")
         dt = self.stable_dt()
         if dt_max is not None:
@@ -412,7 +441,10 @@ class FluidSystem:
         backend.kick_velocity(f.velocity, f.acceleration, dt)
         t.start("interactions")
         self._ensure_buffers()
+        v_pred = f.velocity.copy() if self.track_solid_forces else None
         self.correct_velocities()
+        if v_pred is not None:
+            self._add_correction_forces(v_pred, dt)
         self.compute_density_rate()
         t.start("integration")
         backend.drift(f.position, f.velocity, f.density, self.drho_dt, dt, self.grid.lower,

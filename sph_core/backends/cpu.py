@@ -599,3 +599,134 @@ def interpolate_fields(
 def set_threads(n: int) -> None:
     """Set the number of numba worker threads (results do not depend on it)."""
     numba.set_num_threads(n)
+
+
+@njit(parallel=True, cache=True)
+def compute_solid_forces(
+    s_pos, s_vel, s_rho, s_p, s_volume, f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, mu, alpha_av, c0, force,
+):
+    """Pressure, viscous and artificial-viscosity force of the fluid on every solid particle.
+
+    Each fluid-solid pair term is evaluated with the same operands in the same order as in
+    ``compute_acceleration``, so the force on the solid is bitwise the negative of the force on the
+    fluid particle (momentum is conserved to round-off of the sums).
+
+    Args:
+        s_pos, s_vel: (3, ns) solid positions [m], velocities [m/s].
+        s_rho, s_p, s_volume: (ns,) solid density, pressure [Pa], volume [m^3].
+        f_pos, f_vel: (3, nf) fluid positions, velocities at the start of the step.
+        f_rho, f_p, f_mass: (nf,) fluid density, pressure, mass.
+        force: (3, ns) output [N].
+    """
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    for s in prange(s_pos.shape[1]):
+        xs, ys, zs = s_pos[0, s], s_pos[1, s], s_pos[2, s]
+        rho_s = s_rho[s]
+        m_s = rho_s * s_volume[s]
+        cx = cell_coord(xs, grid_lo[0], grid_inv_cell[0], nx)
+        cy = cell_coord(ys, grid_lo[1], grid_inv_cell[1], ny)
+        cz = cell_coord(zs, grid_lo[2], grid_inv_cell[2], nz)
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        for dz in range(-1, 2):
+            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            if kz < 0 or (nz == 1 and dz != 0):
+                continue
+            for dy in range(-1, 2):
+                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                if ky < 0:
+                    continue
+                for dx in range(-1, 2):
+                    kx = neighbour_cell(cx, dx, nx, periodic[0])
+                    if kx < 0:
+                        continue
+                    c = (kz * ny + ky) * nx + kx
+                    for f in range(f_cell_start[c], f_cell_start[c + 1]):
+                        # r and v of the pair as seen from the fluid particle (a = f, b = s)
+                        rx = min_image(f_pos[0, f] - xs, box_len[0], periodic[0])
+                        ry = min_image(f_pos[1, f] - ys, box_len[1], periodic[1])
+                        rz = min_image(f_pos[2, f] - zs, box_len[2], periodic[2])
+                        r2 = rx * rx + ry * ry + rz * rz
+                        if r2 >= support2:
+                            continue
+                        fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
+                        rho_f = f_rho[f]
+                        vx = f_vel[0, f] - s_vel[0, s]
+                        vy = f_vel[1, f] - s_vel[1, s]
+                        vz = f_vel[2, f] - s_vel[2, s]
+                        pf = pressure_pair_factor(f_p[f], rho_f, s_p[s], rho_s)
+                        if alpha_av != 0.0:
+                            pf += monaghan_viscous_factor(
+                                vx * rx + vy * ry + vz * rz, alpha_av, c0, h, rho_f, rho_s, r2
+                            )
+                        fp = m_s * pf * fw
+                        fv = m_s * morris_viscous_factor(mu, mu, rho_f, rho_s, r2, h) * fw * r2
+                        m_f = f_mass[f]
+                        fx -= m_f * (-fp * rx + fv * vx)
+                        fy -= m_f * (-fp * ry + fv * vy)
+                        fz -= m_f * (-fp * rz + fv * vz)
+        force[0, s] = fx
+        force[1, s] = fy
+        force[2, s] = fz
+
+
+@njit(parallel=True, cache=True)
+def add_solid_correction_forces(
+    s_pos, s_vel, s_volume, f_pos, f_vel_pred, f_mass, f_share, f_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, dt, force,
+):
+    """Add the reaction of the velocity correction to the force on every solid particle.
+
+    The fluid particle f gained momentum m_f share_f alpha V_s W (v_s - v'_f) from solid s; the
+    solid receives the opposite impulse, divided by dt to give a force [N].
+
+    Args:
+        f_vel_pred: (3, nf) fluid velocities v' before the correction [m/s].
+        f_share: (nf,) the cap factor each fluid particle applied (``apply_velocity_correction``).
+        dt: the step [s]. force: (3, ns) accumulated [N].
+    """
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    for s in prange(s_pos.shape[1]):
+        xs, ys, zs = s_pos[0, s], s_pos[1, s], s_pos[2, s]
+        cx = cell_coord(xs, grid_lo[0], grid_inv_cell[0], nx)
+        cy = cell_coord(ys, grid_lo[1], grid_inv_cell[1], ny)
+        cz = cell_coord(zs, grid_lo[2], grid_inv_cell[2], nz)
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        for dz in range(-1, 2):
+            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            if kz < 0 or (nz == 1 and dz != 0):
+                continue
+            for dy in range(-1, 2):
+                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                if ky < 0:
+                    continue
+                for dx in range(-1, 2):
+                    kx = neighbour_cell(cx, dx, nx, periodic[0])
+                    if kx < 0:
+                        continue
+                    c = (kz * ny + ky) * nx + kx
+                    for f in range(f_cell_start[c], f_cell_start[c + 1]):
+                        rx = min_image(f_pos[0, f] - xs, box_len[0], periodic[0])
+                        ry = min_image(f_pos[1, f] - ys, box_len[1], periodic[1])
+                        rz = min_image(f_pos[2, f] - zs, box_len[2], periodic[2])
+                        r2 = rx * rx + ry * ry + rz * rz
+                        if r2 >= support2:
+                            continue
+                        r = np.sqrt(r2)
+                        alpha = solid_contact_weight(r, spacing)
+                        if alpha == 0.0:
+                            continue
+                        w = f_share[f] * (alpha * s_volume[s] * kernel_w(r, h, norm))
+                        m_f = f_mass[f]
+                        fx -= m_f * w * (s_vel[0, s] - f_vel_pred[0, f]) / dt
+                        fy -= m_f * w * (s_vel[1, s] - f_vel_pred[1, f]) / dt
+                        fz -= m_f * w * (s_vel[2, s] - f_vel_pred[2, f]) / dt
+        force[0, s] += fx
+        force[1, s] += fy
+        force[2, s] += fz
