@@ -1,0 +1,56 @@
+"""Bad input: one line naming file, key and expectation, exit code 2, no traceback."""
+
+import pytest
+
+CASES = [
+    (["--set", "sph.no_such_key=1"], "unknown key 'no_such_key'"),
+    (["--set", "sph.particle_spacing_m='fine'"], "expected a number"),
+    (["--set", "sph.particle_spacing_m=-0.01"], "expected a value > 0"),
+    (["--set", "sph.particle_spacing_m=0"], "expected a value > 0"),
+    (["--set", "fluid=[{lower_m=[0.0, 0.0], upper_m=[0.2, 0.9]}]"], "expected inside the tank"),
+    (["--set", "dimension=4"], "dimension"),
+]
+
+
+@pytest.mark.parametrize(("extra", "message"), CASES)
+def test_bad_scenario_values(cli, extra, message):
+    proc = cli("run", "hydrostatic-2d", "--max-steps", "1", "--quiet", *extra)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert message in lines[0]
+    assert "hydrostatic-2d.toml" in lines[0] or "--set" in lines[0]
+
+
+def test_missing_scenario_file(cli, tmp_path):
+    proc = cli("run", str(tmp_path / "nope.toml"))
+    assert proc.returncode == 2
+    assert "nope.toml: file not found" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_user_toml_file_works_like_builtin(cli, tmp_path):
+    """A user's own TOML file is a scenario like a built-in; a mistake in it is named."""
+    good = tmp_path / "my_tank.toml"
+    good.write_text(
+        "# my tank\nname = 'my-tank'\ndimension = 2\n[tank]\nlower_m = [0.0, 0.0]\n"
+        "upper_m = [0.2, 0.2]\n[[fluid]]\nlower_m = [0.0, 0.0]\nupper_m = [0.2, 0.1]\n"
+        "[sph]\nparticle_spacing_m = 0.02\n"
+    )
+    out = tmp_path / "out"
+    proc = cli("run", str(good), "--out", str(out), "--max-steps", "2", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "run.json").exists()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(good.read_text().replace("upper_m = [0.2, 0.1]", "upper_m = [0.2, 0.1, 3]"))
+    proc = cli("run", str(bad), "--max-steps", "1", "--quiet")
+    assert proc.returncode == 2
+    assert "bad.toml" in proc.stderr
+    assert "fluid[0].upper_m" in proc.stderr and "expected 2 numbers" in proc.stderr
+
+
+def test_restart_without_checkpoint(cli, tmp_path):
+    proc = cli("run", "hydrostatic-2d", "--restart", str(tmp_path / "none.npz"), "--quiet")
+    assert proc.returncode == 2
+    assert "checkpoint file not found" in proc.stderr

@@ -1,0 +1,61 @@
+"""Every built-in scenario runs a few steps through the CLI and writes all outputs."""
+
+import csv
+import json
+
+import h5py
+import pytest
+
+from pipelines.scenario import builtin_names
+
+# Coarse spacings so each smoke run takes seconds; the physics is validated elsewhere.
+COARSE = {
+    "dam-break-2d": "0.0146",
+    "hydrostatic-2d": "0.02",
+    "dam-break-3d": "0.05",
+    "spheric-2": "0.05",
+}
+
+
+@pytest.mark.parametrize("name", builtin_names())
+def test_builtin_scenario_smoke(cli, tmp_path, name):
+    args = ["run", name, "--out", str(tmp_path), "--max-steps", "5", "--quiet"]
+    if name in COARSE:
+        args += ["--set", f"sph.particle_spacing_m={COARSE[name]}"]
+    proc = cli(*args)
+    assert proc.returncode == 0, proc.stderr
+    info = json.loads((tmp_path / "run.json").read_text())
+    assert info["status"].startswith("stopped")
+    assert info["steps"] == 5
+    assert info["particles"]["fluid"] > 0
+    assert info["git_revision"] and info["versions"]["numba"]
+    assert info["scenario"]["name"] == name
+    with (tmp_path / "probes.csv").open() as f:
+        header = next(csv.reader(f))
+    assert header[0] == "time_s"
+    assert (tmp_path / "particles.xdmf").read_text().count("<Time ") >= 2
+    with h5py.File(tmp_path / "particles.h5") as f:
+        assert len(f["fluid"]) >= 2
+    assert any((tmp_path / "plots").glob("*.png"))
+
+
+def test_spheric2_probe_columns(cli, tmp_path):
+    """SPHERIC Test 2 at 0.05 m writes P1..P8 [Pa] and H1..H4 [m]."""
+    proc = cli("run", "spheric-2", "--out", str(tmp_path), "--max-steps", "3", "--quiet",
+               "--set", "sph.particle_spacing_m=0.05")
+    assert proc.returncode == 0, proc.stderr
+    with (tmp_path / "probes.csv").open() as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == ["time_s"] + [f"P{i}" for i in range(1, 9)] + [f"H{i}" for i in range(1, 5)]
+    # H4 stands in the initial column: it reads the 0.55 m water depth within a spacing
+    assert abs(float(rows[1][-1]) - 0.55) < 0.05
+
+
+def test_list_and_show(cli):
+    out = cli("list")
+    assert out.returncode == 0
+    for name in builtin_names():
+        assert name in out.stdout
+    shown = cli("show", "dam-break-2d", "--set", "dam_break.column_height_m=0.292")
+    assert shown.returncode == 0
+    assert "column_height_m = 0.292" in shown.stdout
