@@ -19,6 +19,8 @@ Interfaces used by the coupling (all SI, positions always 3-D):
 from __future__ import annotations
 
 import math
+import time
+from collections import defaultdict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -218,6 +220,9 @@ class DemSystem:
         self.time = 0.0
         self.steps = 0
         self.fracture_events: list[tuple[float, int]] = []
+        # Wall time per named phase [s] and work counters (contact pairs, quadruples evaluated).
+        self.timers: dict[str, float] = defaultdict(float)
+        self.counters: dict[str, int] = defaultdict(int)
         self._check_contact()
 
     # ------------------------------------------------------------------ building
@@ -717,8 +722,12 @@ class DemSystem:
     def _compute_forces(self, dt_spring: float) -> None:
         """Contacts (with history update) and quadruple forces at the current state."""
         if self._needs_contacts:
+            start = time.perf_counter()
             self._compute_contacts(dt_spring)
+            self.timers["contacts"] += time.perf_counter() - start
+            self.counters["contacts"] += int(self._hist[0][0].sum())
         if len(self.tetrahedra):
+            start = time.perf_counter()
             cpu.compute_element_forces(
                 self.position, self.velocity, self.tetrahedra, self.element_alive, self.element_dm_inv,
                 self.element_volume, self.element_lambda, self.element_mu, self.element_damping_time,
@@ -726,6 +735,8 @@ class DemSystem:
                 self.element_criterion, self.element_force, self.element_stress,
                 self.element_failure_index,
             )
+            self.timers["quadruples"] += time.perf_counter() - start
+            self.counters["quadruples"] += int(self.element_alive.sum())
 
     def _compute_contacts(self, dt_spring: float) -> None:
         nx, ny, nz, _ = self._build_cells()
