@@ -100,7 +100,7 @@ class ProbeLog:
     @staticmethod
     def read(path: Path) -> list[list[float]]:
         """All data rows of a probes.csv."""
-        with path.open() as f:
+        with Path(path).open() as f:
             reader = csv.reader(f)
             next(reader, None)
             return [[float(x) for x in row] for row in reader if row]

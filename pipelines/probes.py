@@ -3,8 +3,11 @@
 Pressure is the Shepard-normalised kernel interpolation of the fluid pressure, so a point on a wall
 (half a kernel of fluid) still reads the local pressure. Water height at a gauge is the highest
 point of a vertical line where the fluid volume fraction sum_f V_f W is at least 1/2 (the free
-surface), measured from the tank floor. The surge front is the largest x of a fluid particle plus
-half a spacing, measured from the back wall of the tank.
+surface), measured from the tank floor. The surge front is found the same way along the floor:
+the largest x on a line half a spacing above the floor (on the tank's centre line in 3-D) where the
+volume fraction is at least 1/2, measured from the back wall. Using the 1/2 iso-line of the fluid
+volume fraction (as a VOF method would) rather than the foremost particle makes the front
+independent of single particles that run ahead of the tongue.
 """
 
 from __future__ import annotations
@@ -47,7 +50,14 @@ class ProbeSet:
                 points.append(line)
                 self._line_z.append(z)
             else:
-                points.append(np.zeros((3, 0)))
+                x = np.arange(tank_lower[0] + 0.25 * spacing, tank_upper[0], 0.25 * spacing)
+                line = np.zeros((3, x.size))
+                line[0] = x
+                line[v] = tank_lower[v] + 0.5 * spacing
+                if dim == 3:
+                    line[1] = 0.5 * (tank_lower[1] + tank_upper[1])
+                points.append(line)
+                self._line_z.append(x)
             self._slices.append(slice(begin, begin + points[-1].shape[1]))
         self.points = np.hstack(points) if points else np.zeros((3, 0))
 
@@ -60,20 +70,19 @@ class ProbeSet:
         for p, sl in zip(self.probes, self._slices, strict=True):
             if p.kind == "pressure":
                 values.append(float(pressure[sl][0]))
-            elif p.kind == "height":
-                z = next(lines)
-                frac = fraction[sl]
-                wet = np.nonzero(frac >= 0.5)[0]
-                if wet.size == 0:
-                    values.append(0.0)
-                    continue
-                k = wet[-1]
-                zk = z[k]
-                if k + 1 < z.size:  # linear interpolation of the 1/2 crossing
-                    f0, f1 = frac[k], frac[k + 1]
-                    zk += (f0 - 0.5) / (f0 - f1) * (z[k + 1] - z[k]) if f0 != f1 else 0.0
-                values.append(float(zk - self.tank_lower[self.vertical]))
             else:
-                front = float(system.fluid.position[0].max()) + 0.5 * self.spacing
-                values.append(front - float(self.tank_lower[0]))
+                axis = self.vertical if p.kind == "height" else 0
+                values.append(_last_crossing(next(lines), fraction[sl]) - self.tank_lower[axis])
         return values
+
+
+def _last_crossing(s: np.ndarray, fraction: np.ndarray) -> float:
+    """Largest coordinate along a sample line where the volume fraction is still >= 1/2."""
+    wet = np.nonzero(fraction >= 0.5)[0]
+    if wet.size == 0:
+        return float(s[0] - 0.25 * (s[1] - s[0])) if s.size > 1 else 0.0
+    k = wet[-1]
+    sk = s[k]
+    if k + 1 < s.size and fraction[k] != fraction[k + 1]:  # linear interpolation of the crossing
+        sk += (fraction[k] - 0.5) / (fraction[k] - fraction[k + 1]) * (s[k + 1] - s[k])
+    return float(sk)
