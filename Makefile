@@ -29,7 +29,7 @@ $(STAMP): $(PY) pyproject.toml
 	@touch $(STAMP)
 
 run: $(STAMP)
-	$(VENV)/bin/tsunami run breakwater-fracture --out runs/default
+	$(VENV)/bin/tsunami run dam-break-2d --out runs/dam-break-2d
 
 test: $(STAMP)
 	$(PY) -m pytest -q

@@ -730,3 +730,43 @@ def add_solid_correction_forces(
         force[0, s] += fx
         force[1, s] += fy
         force[2, s] += fz
+
+
+@njit(parallel=True, cache=True)
+def count_neighbours(f_pos, f_cell_start, s_pos, s_cell_start, grid_lo, grid_inv_cell, grid_n,
+                     periodic, box_len, h, counts):
+    """Diagnostic: number of fluid + solid neighbours within 2h of every fluid particle."""
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    for a in prange(f_pos.shape[1]):
+        xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
+        cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
+        cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
+        cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+        n = 0
+        for dz in range(-1, 2):
+            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            if kz < 0 or (nz == 1 and dz != 0):
+                continue
+            for dy in range(-1, 2):
+                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                if ky < 0:
+                    continue
+                for dx in range(-1, 2):
+                    kx = neighbour_cell(cx, dx, nx, periodic[0])
+                    if kx < 0:
+                        continue
+                    c = (kz * ny + ky) * nx + kx
+                    for b in range(f_cell_start[c], f_cell_start[c + 1]):
+                        rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
+                        ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
+                        rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
+                        if rx * rx + ry * ry + rz * rz < support2 and b != a:
+                            n += 1
+                    for s in range(s_cell_start[c], s_cell_start[c + 1]):
+                        rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
+                        ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
+                        rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
+                        if rx * rx + ry * ry + rz * rz < support2:
+                            n += 1
+        counts[a] = n
