@@ -770,3 +770,39 @@ def count_neighbours(f_pos, f_cell_start, s_pos, s_cell_start, grid_lo, grid_inv
                         if rx * rx + ry * ry + rz * rz < support2:
                             n += 1
         counts[a] = n
+
+
+# ---- array management: the CUDA backend has the same names and returns device arrays ----------
+
+def to_device(array: np.ndarray, dtype=None) -> np.ndarray:
+    """The array as the kernels take it: C-contiguous, cast to ``dtype`` (no copy if it already is)."""
+    return np.ascontiguousarray(array, dtype=dtype)
+
+
+def to_host(array: np.ndarray) -> np.ndarray:
+    """Host view of a backend array: the array itself on the CPU."""
+    return array
+
+
+def zeros(shape, dtype=np.float64) -> np.ndarray:
+    """An array of zeros."""
+    return np.zeros(shape, dtype=dtype)
+
+
+def empty(shape, dtype=np.float64) -> np.ndarray:
+    """An uninitialised array."""
+    return np.empty(shape, dtype=dtype)
+
+
+def empty_like(array: np.ndarray) -> np.ndarray:
+    """An uninitialised array of the shape and dtype of ``array``."""
+    return np.empty_like(array)
+
+
+def copy(array: np.ndarray) -> np.ndarray:
+    """A copy of ``array``."""
+    return array.copy()
+
+
+def synchronize() -> None:
+    """Nothing to wait for on the CPU (kernels return when done)."""
