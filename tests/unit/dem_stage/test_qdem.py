@@ -41,6 +41,7 @@ def test_box_is_tiled_exactly_by_positive_quadruples():
     assert 0.5 * np.linalg.norm(normal, axis=1).sum() == pytest.approx(2 * (0.08 + 0.24 + 0.12), rel=1e-12)
 
 
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # meshio STL size probe
 def test_cylinder_and_mesh_lattices(tmp_path):
     cyl = cylinder_lattice([0, 0, 0], [0, 0, 1], 0.2, 0.5, 0.04)
     r = np.linalg.norm(cyl.positions[:, :2], axis=1)
