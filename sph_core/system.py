@@ -24,6 +24,21 @@ from sph_core import kernel_math
 from sph_core.backends import cpu as backend
 from sph_core.errors import InputError
 
+#: backend names accepted by ``FluidSystem`` (``--backend``) and working precisions.
+BACKENDS = ("cpu", "cuda")
+PRECISIONS = ("float32", "float64")
+
+
+def load_backend(name: str):
+    """The kernel module of backend ``name``; ``numba.cuda`` is imported only for "cuda"."""
+    if name == "cpu":
+        return backend
+    if name == "cuda":
+        from sph_core.backends import cuda
+
+        return cuda
+    raise InputError(f"backend: expected one of {BACKENDS}, got {name!r}")
+
 
 @dataclass(frozen=True)
 class SphParameters:
@@ -142,23 +157,42 @@ class ParticleSet:
     _VALUES = ("density", "mass", "volume", "pressure")
     _INTS = ("ids", "tag")
 
-    def permute(self, order: np.ndarray) -> None:
-        """Reorder every array by ``order`` (new slot -> old index)."""
+    def permute(self, order: np.ndarray, kernels=backend) -> None:
+        """Reorder every array by ``order`` (new slot -> old index) with the backend ``kernels``."""
         for name in self._ROWS:
             src = getattr(self, name)
-            dst = np.empty_like(src)
-            backend.gather_rows(src, order, dst)
+            dst = kernels.empty_like(src)
+            kernels.gather_rows(src, order, dst)
             setattr(self, name, dst)
         for name in self._VALUES:
             src = getattr(self, name)
-            dst = np.empty_like(src)
-            backend.gather_values(src, order, dst)
+            dst = kernels.empty_like(src)
+            kernels.gather_values(src, order, dst)
             setattr(self, name, dst)
         for name in self._INTS:
             src = getattr(self, name)
-            dst = np.empty_like(src)
-            backend.gather_ids(src, order, dst)
+            dst = kernels.empty_like(src)
+            kernels.gather_ids(src, order, dst)
             setattr(self, name, dst)
+
+    def converted(self, kernels, dtype) -> ParticleSet:
+        """This family on backend ``kernels`` with floats of ``dtype`` (itself if nothing changes)."""
+        arrays = {}
+        for name in (*self._ROWS, *self._VALUES):
+            arrays[name] = kernels.to_device(getattr(self, name), dtype)
+        for name in self._INTS:
+            arrays[name] = kernels.to_device(getattr(self, name), np.int64)
+        if all(arrays[k] is getattr(self, k) for k in arrays):
+            return self
+        return ParticleSet(**arrays)
+
+    def on_host(self, kernels) -> ParticleSet:
+        """Host (numpy) copy of a family held by backend ``kernels`` (itself on the CPU)."""
+        names = (*self._ROWS, *self._VALUES, *self._INTS)
+        arrays = {k: kernels.to_host(getattr(self, k)) for k in names}
+        if all(arrays[k] is getattr(self, k) for k in names):
+            return self
+        return ParticleSet(**arrays)
 
     def copy(self) -> ParticleSet:
         """Deep copy (for checkpoints and tests)."""
@@ -235,24 +269,34 @@ class CellGrid:
 
 
 class CellList:
-    """Counting-sort cell list for one particle family (reorders the family in place)."""
+    """Counting-sort cell list for one particle family (reorders the family in place).
 
-    def __init__(self, grid: CellGrid, count: int) -> None:
+    Args:
+        grid: the cell grid.
+        count: number of particles.
+        kernels: backend module holding the arrays (default CPU).
+        grid_args: ``grid.args()`` as backend arrays (default: the host arrays, for the CPU).
+    """
+
+    def __init__(self, grid: CellGrid, count: int, kernels=backend, grid_args=None) -> None:
         self.grid = grid
-        self.cell_start = np.zeros(grid.n_cells + 1, dtype=np.int64)
-        self._cell_id = np.empty(count, dtype=np.int64)
-        self._order = np.empty(count, dtype=np.int64)
+        self.kernels = kernels
+        self.grid_args = grid.args() if grid_args is None else grid_args
+        self.cell_start = kernels.zeros(grid.n_cells + 1, dtype=np.int64)
+        self._cell_id = kernels.empty(count, dtype=np.int64)
+        self._order = kernels.empty(count, dtype=np.int64)
 
     def sort(self, particles: ParticleSet) -> None:
         """Sort ``particles`` by cell and refresh ``cell_start``."""
         n = particles.count
+        k = self.kernels
         if self._cell_id.shape[0] != n:
-            self._cell_id = np.empty(n, dtype=np.int64)
-            self._order = np.empty(n, dtype=np.int64)
-        g = self.grid
-        backend.compute_cell_ids(particles.position, g.lower, g.inv_cell, g.n, self._cell_id)
-        backend.counting_sort(self._cell_id, g.n_cells, self._order, self.cell_start)
-        particles.permute(self._order)
+            self._cell_id = k.empty(n, dtype=np.int64)
+            self._order = k.empty(n, dtype=np.int64)
+        lower, inv_cell, n_axis = self.grid_args[:3]
+        k.compute_cell_ids(particles.position, lower, inv_cell, n_axis, self._cell_id)
+        k.counting_sort(self._cell_id, self.grid.n_cells, self._order, self.cell_start)
+        particles.permute(self._order, k)
 
 
 class PhaseTimer:
@@ -288,6 +332,9 @@ class FluidSystem:
             the fluid on each solid particle (pressure, viscosity and the velocity-correction
             reaction), in the current (cell-sorted) order of ``solids``; map it to bodies through
             ``solids.tag``/``solids.ids``. The SPH-DEM coupling drives solid kinematics from it.
+        backend: "cpu" (numba threads) or "cuda" (numba-cuda; particle arrays stay on the device
+            between steps, read them with ``to_host``/``host``).
+        precision: "float64" or "float32" working precision of the particle arrays.
     """
 
     #: interaction passes per step (solid pressure, momentum, velocity correction, continuity)
@@ -295,29 +342,40 @@ class FluidSystem:
 
     def __init__(
         self, params: SphParameters, fluid: ParticleSet, solids: ParticleSet, solids_move: bool,
-        track_solid_forces: bool = False,
+        track_solid_forces: bool = False, backend: str = "cpu", precision: str = "float64",
     ) -> None:
         params.validate()
         if fluid.count == 0:
             raise InputError("fluid: the scenario creates no fluid particles")
+        if precision not in PRECISIONS:
+            raise InputError(f"precision: expected one of {PRECISIONS}, got {precision!r}")
+        self.kernels = load_backend(backend)
+        self.backend = backend
+        self.precision = precision
+        self.dtype = np.dtype(precision)
+        k, dt = self.kernels, self.dtype
         self.params = params
-        self.fluid = fluid
-        self.solids = solids
+        self.fluid = fluid.converted(k, dt)
+        self.solids = solids.converted(k, dt)
         self.solids_move = solids_move
         self.grid = CellGrid(params)
-        self.fluid_cells = CellList(self.grid, fluid.count)
-        self.solid_cells = CellList(self.grid, solids.count)
+        g = self.grid
+        self.grid_args = (k.to_device(g.lower, dt), k.to_device(g.inv_cell, dt),
+                          k.to_device(g.n, np.int64), k.to_device(g.periodic, np.int64),
+                          k.to_device(g.box_len, dt))
+        self.fluid_cells = CellList(self.grid, fluid.count, k, self.grid_args)
+        self.solid_cells = CellList(self.grid, solids.count, k, self.grid_args)
         self.norm = kernel_math.wendland_c2_norm(params.dim, params.h)
-        self.gravity = np.array(params.gravity, dtype=np.float64)
+        self.gravity = k.to_device(np.array(params.gravity, dtype=np.float64), dt)
         self.time = 0.0
         self.step_count = 0
         self.last_dt = 0.0
         self.timer = PhaseTimer()
-        self.drho_dt = np.zeros(fluid.count)
-        self.correction_share = np.ones(fluid.count)
+        self.drho_dt = k.zeros(fluid.count, dt)
+        self.correction_share = k.to_device(np.ones(fluid.count), dt)
         self._solids_sorted = False
         self.track_solid_forces = track_solid_forces
-        self.solid_force = np.zeros((3, solids.count))
+        self.solid_force = k.zeros((3, solids.count), dt)
 
     def sort(self) -> None:
         """Cell-sort the fluid, and the solids when they move (or were never sorted)."""
@@ -330,26 +388,26 @@ class FluidSystem:
         """Fluid pressure from the EOS; solid pressure extrapolated from the fluid."""
         p = self.params
         f, s = self.fluid, self.solids
-        backend.compute_pressure(f.density, p.rho0, p.b_tait, f.pressure)
-        backend.compute_solid_pressure(
+        self.kernels.compute_pressure(f.density, p.rho0, p.b_tait, f.pressure)
+        self.kernels.compute_solid_pressure(
             s.position, s.acceleration, f.position, f.density, f.pressure,
-            self.fluid_cells.cell_start, *self.grid.args(), p.h, self.norm, self.gravity,
+            self.fluid_cells.cell_start, *self.grid_args, p.h, self.norm, self.gravity,
             p.rho0, p.b_tait, s.pressure, s.density,
         )
 
     def _ensure_buffers(self) -> None:
         if self.drho_dt.shape[0] != self.fluid.count:
-            self.drho_dt = np.zeros(self.fluid.count)
-            self.correction_share = np.ones(self.fluid.count)
+            self.drho_dt = self.kernels.zeros(self.fluid.count, self.dtype)
+            self.correction_share = self.kernels.to_device(np.ones(self.fluid.count), self.dtype)
 
     def compute_acceleration(self) -> None:
         """Acceleration of every fluid particle (pressure, viscosity, gravity)."""
         p = self.params
         f, s = self.fluid, self.solids
-        backend.compute_acceleration(
+        self.kernels.compute_acceleration(
             f.position, f.velocity, f.density, f.pressure, f.mass, self.fluid_cells.cell_start,
             s.position, s.velocity, s.density, s.pressure, s.volume, self.solid_cells.cell_start,
-            *self.grid.args(), p.h, self.norm, p.viscosity, p.artificial_viscosity,
+            *self.grid_args, p.h, self.norm, p.viscosity, p.artificial_viscosity,
             p.sound_speed, self.gravity, f.acceleration,
         )
 
@@ -358,28 +416,28 @@ class FluidSystem:
         p = self.params
         f, s = self.fluid, self.solids
         self._ensure_buffers()
-        backend.compute_density_rate(
+        self.kernels.compute_density_rate(
             f.position, f.velocity, f.density, f.mass, self.fluid_cells.cell_start,
             s.position, s.velocity, s.density, s.volume, self.solid_cells.cell_start,
-            *self.grid.args(), p.h, self.norm, p.delta_sph * p.h * p.sound_speed, self.drho_dt,
+            *self.grid_args, p.h, self.norm, p.delta_sph * p.h * p.sound_speed, self.drho_dt,
         )
 
     def shepard_filter(self) -> None:
         """Shepard re-initialisation of the fluid density (needs current pressures of solids)."""
         p = self.params
         f, s = self.fluid, self.solids
-        out = np.empty_like(f.density)
-        backend.shepard_density(
+        out = self.kernels.empty_like(f.density)
+        self.kernels.shepard_density(
             f.position, f.density, f.mass, self.fluid_cells.cell_start,
             s.position, s.density, s.volume, self.solid_cells.cell_start,
-            *self.grid.args(), p.h, self.norm, out,
+            *self.grid_args, p.h, self.norm, out,
         )
         f.density = out
 
     def stable_dt(self) -> float:
         """Adaptive step: min of CFL, viscous and force limits (DESIGN.md section 2)."""
         p = self.params
-        vmax, amax = backend.max_speed_and_accel(self.fluid.velocity, self.fluid.acceleration)
+        vmax, amax = self.kernels.max_speed_and_accel(self.fluid.velocity, self.fluid.acceleration)
         h = p.h
         dt = p.cfl * h / (p.sound_speed + vmax)
         nu = p.viscosity / p.rho0
@@ -393,9 +451,9 @@ class FluidSystem:
         """Velocity-correction interaction of the predicted fluid velocity with the solids."""
         p = self.params
         f, s = self.fluid, self.solids
-        backend.apply_velocity_correction(
+        self.kernels.apply_velocity_correction(
             f.position, f.velocity, s.position, s.velocity, s.volume,
-            self.solid_cells.cell_start, *self.grid.args(), p.h, self.norm, p.spacing,
+            self.solid_cells.cell_start, *self.grid_args, p.h, self.norm, p.spacing,
             self.correction_share,
         )
 
@@ -403,19 +461,19 @@ class FluidSystem:
         p = self.params
         f, s = self.fluid, self.solids
         if self.solid_force.shape[1] != s.count:
-            self.solid_force = np.zeros((3, s.count))
-        backend.compute_solid_forces(
+            self.solid_force = self.kernels.zeros((3, s.count), self.dtype)
+        self.kernels.compute_solid_forces(
             s.position, s.velocity, s.density, s.pressure, s.volume, f.position, f.velocity,
-            f.density, f.pressure, f.mass, self.fluid_cells.cell_start, *self.grid.args(), p.h,
+            f.density, f.pressure, f.mass, self.fluid_cells.cell_start, *self.grid_args, p.h,
             self.norm, p.viscosity, p.artificial_viscosity, p.sound_speed, self.solid_force,
         )
 
     def _add_correction_forces(self, v_pred: np.ndarray, dt: float) -> None:
         p = self.params
         f, s = self.fluid, self.solids
-        backend.add_solid_correction_forces(
+        self.kernels.add_solid_correction_forces(
             s.position, s.velocity, s.volume, f.position, v_pred, f.mass, self.correction_share,
-            self.fluid_cells.cell_start, *self.grid.args(), p.h, self.norm, p.spacing, dt,
+            self.fluid_cells.cell_start, *self.grid_args, p.h, self.norm, p.spacing, dt,
             self.solid_force,
         )
 
@@ -438,17 +496,18 @@ class FluidSystem:
         if dt_max is not None:
             dt = min(dt, dt_max)
         f = self.fluid
-        backend.kick_velocity(f.velocity, f.acceleration, dt)
+        self.kernels.kick_velocity(f.velocity, f.acceleration, dt)
         t.start("interactions")
         self._ensure_buffers()
-        v_pred = f.velocity.copy() if self.track_solid_forces else None
+        v_pred = self.kernels.copy(f.velocity) if self.track_solid_forces else None
         self.correct_velocities()
         if v_pred is not None:
             self._add_correction_forces(v_pred, dt)
         self.compute_density_rate()
         t.start("integration")
-        backend.drift(f.position, f.velocity, f.density, self.drho_dt, dt, self.grid.lower,
-                      self.grid.box_len, self.grid.periodic)
+        lower, _, _, periodic, box_len = self.grid_args
+        self.kernels.drift(f.position, f.velocity, f.density, self.drho_dt, dt, lower, box_len,
+                           periodic)
         t.stop()
         self.time += dt
         self.step_count += 1
@@ -458,10 +517,10 @@ class FluidSystem:
     # ---- diagnostics -------------------------------------------------------------------------
     def check_health(self, density_band: tuple[float, float] = (0.5, 2.0)) -> str | None:
         """A diagnostic string if the state is unphysical (NaN, density out of band), else None."""
-        f = self.fluid
-        if not np.all(np.isfinite(f.position)) or not np.all(np.isfinite(f.velocity)):
+        position, velocity = self.host("fluid", "position"), self.host("fluid", "velocity")
+        if not np.all(np.isfinite(position)) or not np.all(np.isfinite(velocity)):
             return "non-finite fluid position or velocity"
-        ratio = f.density / self.params.rho0
+        ratio = self.host("fluid", "density") / self.params.rho0
         lo, hi = float(ratio.min()), float(ratio.max())
         if lo < density_band[0] or hi > density_band[1]:
             return f"fluid density ratio left the band {density_band}: min {lo:.3f}, max {hi:.3f}"
@@ -473,19 +532,42 @@ class FluidSystem:
         Sorting here does not change the run: the next step's sort gives the same order.
         """
         self.sort()  # the step's cell list is stale after the drift; re-sorting is idempotent
-        pts = np.ascontiguousarray(points, dtype=np.float64)
+        k = self.kernels
+        pts = k.to_device(points, self.dtype)
         m = pts.shape[1]
-        pressure = np.zeros(m)
-        fraction = np.zeros(m)
+        pressure = k.zeros(m, self.dtype)
+        fraction = k.zeros(m, self.dtype)
         p = self.params
         f = self.fluid
-        backend.compute_pressure(f.density, p.rho0, p.b_tait, f.pressure)
-        backend.interpolate_fields(
+        k.compute_pressure(f.density, p.rho0, p.b_tait, f.pressure)
+        k.interpolate_fields(
             pts, f.position, f.density, f.pressure, f.mass, self.fluid_cells.cell_start,
-            *self.grid.args(), p.h, self.norm, pressure, fraction,
+            *self.grid_args, p.h, self.norm, pressure, fraction,
         )
-        return pressure, fraction
+        return k.to_host(pressure), k.to_host(fraction)
 
     def total_momentum(self) -> np.ndarray:
         """Total fluid momentum (3,) [kg m/s]."""
-        return (self.fluid.velocity * self.fluid.mass).sum(axis=1)
+        return (self.host("fluid", "velocity") * self.host("fluid", "mass")).sum(axis=1)
+
+    # ---- host access (outputs, probes, checkpoints) ------------------------------------------
+    def host(self, family: str, name: str) -> np.ndarray:
+        """One array of ``family`` ("fluid" or "solids") on the host, e.g. host("fluid", "position").
+
+        On the CPU backend this is the array itself; on the GPU a fresh copy.
+        """
+        return self.kernels.to_host(getattr(getattr(self, family), name))
+
+    def to_host(self) -> tuple[ParticleSet, ParticleSet]:
+        """(fluid, solids) as host families in their current (cell-sorted) order.
+
+        On the CPU backend these are the families themselves; on the GPU, copies.
+        """
+        return self.fluid.on_host(self.kernels), self.solids.on_host(self.kernels)
+
+    def load_state(self, fluid: ParticleSet, solids: ParticleSet) -> None:
+        """Replace both families by host families (a restart); moved to the self.kernels."""
+        self.fluid = fluid.converted(self.kernels, self.dtype)
+        self.solids = solids.converted(self.kernels, self.dtype)
+        self._solids_sorted = False
+        self._ensure_buffers()
