@@ -1,0 +1,1147 @@
+"""CUDA backend: numba-cuda loop shells over cell-sorted particles, gather form.
+
+The same kernel names and signatures as ``sph_core.backends.cpu``: each public function is a thin
+launch wrapper around a ``@cuda.jit`` kernel in which thread ``a`` updates particle ``a`` only and
+sums its neighbours cell by cell in the same order as the CPU loop, so float64 results agree with
+the CPU backend to round-off (bitwise under the simulator). The physics is not re-written: the pair
+terms are the functions of ``sph_core.kernel_math`` and ``sph_core.fluid_math`` compiled with
+``cuda.jit(device=True)``.
+
+Arrays are device arrays (``numba.cuda`` DeviceNDArray) resident between steps; positions are
+(3, n), row k = coordinate k, so a warp reads consecutive addresses. Scalar constants are cast to
+the dtype of the particle arrays before launch, so a float32 run passes float32 arguments (the
+literals inside the math functions still promote some intermediate terms to float64).
+
+The cell sort is a device counting sort: a histogram with atomics, an inclusive scan, an atomic
+scatter and a per-cell insertion sort by original index, which restores exactly the stable order of
+the CPU counting sort (deterministic, independent of the atomic order). The interaction kernels
+use no atomics. The max-speed/max-acceleration reduction runs on the device (block reductions),
+and only the two maxima come back to the host.
+
+Importing this module imports ``numba.cuda``; the CPU path never imports it.
+
+Grid arguments shared by all kernels (device arrays, see ``to_device``):
+    grid_lo (3,) [m]: lower corner of the cell grid.
+    grid_inv_cell (3,) [1/m]: inverse cell size (cell size >= kernel support 2h).
+    grid_n (3,) int64: number of cells per axis (1 in z for 2-D).
+    periodic (3,) int64: 1 where the axis is periodic (then grid spans exactly the period).
+    box_len (3,) [m]: period length per axis (used for the minimum image).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+from numba import cuda, float64, int64
+
+from sph_core import fluid_math, kernel_math
+
+#: True under the CUDA simulator (NUMBA_ENABLE_CUDASIM=1), where every thread is a Python thread.
+SIMULATOR = os.environ.get("NUMBA_ENABLE_CUDASIM") == "1"
+#: threads per block of the particle kernels (small under the simulator: fewer idle threads).
+THREADS_PER_BLOCK = 32 if SIMULATOR else 128
+#: threads per block of the scan and reduction kernels (a compile-time shared-array size).
+SCAN_THREADS = 32 if SIMULATOR else 512
+#: blocks of the first reduction pass (grid-stride loop over the particles).
+REDUCE_BLOCKS = 4 if SIMULATOR else 256
+
+_device = cuda.jit(device=True)
+kernel_w = _device(kernel_math.wendland_c2)
+kernel_dw_dr_over_r = _device(kernel_math.wendland_c2_dw_dr_over_r)
+tait_pressure = _device(fluid_math.tait_pressure)
+tait_density = _device(fluid_math.tait_density)
+pressure_pair_factor = _device(fluid_math.pressure_pair_factor)
+morris_viscous_factor = _device(fluid_math.morris_viscous_factor)
+delta_sph_factor = _device(fluid_math.delta_sph_factor)
+monaghan_viscous_factor = _device(fluid_math.monaghan_viscous_factor)
+solid_contact_weight = _device(fluid_math.solid_contact_weight)
+
+
+@cuda.jit(device=True)
+def cell_coord(x, lo, inv, n):
+    """Cell coordinate of x along one axis, clamped to [0, n-1]."""
+    c = int(math.floor((x - lo) * inv))
+    if c < 0:
+        return 0
+    if c >= n:
+        return n - 1
+    return c
+
+
+@cuda.jit(device=True)
+def neighbour_cell(c, d, n, periodic):
+    """Cell index c + d along one axis, wrapped when periodic, -1 when outside the grid."""
+    k = c + d
+    if k < 0:
+        return k + n if periodic else -1
+    if k >= n:
+        return k - n if periodic else -1
+    return k
+
+
+@cuda.jit(device=True)
+def min_image(d, length, periodic):
+    """Minimum-image separation along a periodic axis."""
+    if periodic:
+        if d > 0.5 * length:
+            return d - length
+        if d < -0.5 * length:
+            return d + length
+    return d
+
+
+# ---- array management (the CPU backend has the same names) -------------------------------------
+
+def to_device(array: np.ndarray, dtype=None):
+    """Copy a host array to the device (C-contiguous, cast to ``dtype`` when given)."""
+    return cuda.to_device(np.ascontiguousarray(array, dtype=dtype))
+
+
+def to_host(array) -> np.ndarray:
+    """Copy a device array to a new host array."""
+    return array.copy_to_host()
+
+
+def zeros(shape, dtype=np.float64):
+    """A device array of zeros."""
+    return cuda.to_device(np.zeros(shape, dtype=dtype))
+
+
+def empty(shape, dtype=np.float64):
+    """An uninitialised device array."""
+    return cuda.device_array(shape, dtype=dtype)
+
+
+def empty_like(array):
+    """An uninitialised device array of the shape and dtype of ``array``."""
+    return cuda.device_array(array.shape, dtype=array.dtype)
+
+
+def copy(array):
+    """A device copy of a device array (no host round trip)."""
+    out = cuda.device_array(array.shape, dtype=array.dtype)
+    out.copy_to_device(array)
+    return out
+
+
+def synchronize() -> None:
+    """Wait for every launched kernel (for timers)."""
+    cuda.synchronize()
+
+
+def set_threads(n: int) -> None:
+    """CPU thread count: no effect on the GPU backend."""
+
+
+_scratch: dict[tuple, object] = {}
+
+
+def _buffer(name: str, size: int, dtype):
+    """A cached device scratch buffer of at least ``size`` elements (kernels never allocate)."""
+    key = (name, np.dtype(dtype).str)
+    buf = _scratch.get(key)
+    if buf is None or buf.shape[0] < size:
+        buf = cuda.device_array(max(size, 1), dtype=dtype)
+        _scratch[key] = buf
+    return buf
+
+
+def _blocks(n: int, tpb: int = THREADS_PER_BLOCK) -> int:
+    return (n + tpb - 1) // tpb
+
+
+def _real(like):
+    """The scalar type of the particle arrays (np.float32 or np.float64)."""
+    return like.dtype.type
+
+
+# ---- cell sort -----------------------------------------------------------------------------------
+
+@cuda.jit
+def _cell_ids_kernel(pos, grid_lo, grid_inv_cell, grid_n, cell_id):
+    i = cuda.grid(1)
+    if i >= pos.shape[1]:
+        return
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    cx = cell_coord(pos[0, i], grid_lo[0], grid_inv_cell[0], nx)
+    cy = cell_coord(pos[1, i], grid_lo[1], grid_inv_cell[1], ny)
+    cz = cell_coord(pos[2, i], grid_lo[2], grid_inv_cell[2], nz)
+    cell_id[i] = (cz * ny + cy) * nx + cx
+
+
+def compute_cell_ids(pos, grid_lo, grid_inv_cell, grid_n, cell_id) -> None:
+    """Linear cell index of every particle. pos (3, n) [m] -> cell_id (n,) int64."""
+    n = pos.shape[1]
+    if n:
+        _cell_ids_kernel[_blocks(n), THREADS_PER_BLOCK](pos, grid_lo, grid_inv_cell, grid_n,
+                                                        cell_id)
+
+
+@cuda.jit
+def _fill_int_kernel(values, v):
+    i = cuda.grid(1)
+    if i < values.shape[0]:
+        values[i] = v
+
+
+@cuda.jit
+def _histogram_kernel(cell_id, counts):
+    i = cuda.grid(1)
+    if i < cell_id.shape[0]:
+        cuda.atomic.add(counts, cell_id[i] + 1, 1)
+
+
+@cuda.jit
+def _scan_blocks_kernel(data, n, block_sums):
+    """Inclusive Hillis-Steele scan of each block of SCAN_THREADS values; block totals out."""
+    tmp = cuda.shared.array(SCAN_THREADS, int64)
+    t = cuda.threadIdx.x
+    i = cuda.blockIdx.x * SCAN_THREADS + t
+    tmp[t] = data[i] if i < n else 0
+    cuda.syncthreads()
+    offset = 1
+    while offset < SCAN_THREADS:
+        v = tmp[t - offset] if t >= offset else 0
+        cuda.syncthreads()
+        tmp[t] += v
+        cuda.syncthreads()
+        offset *= 2
+    if i < n:
+        data[i] = tmp[t]
+    if t == SCAN_THREADS - 1:
+        block_sums[cuda.blockIdx.x] = tmp[t]
+
+
+@cuda.jit
+def _add_block_offsets_kernel(data, n, block_sums):
+    b = cuda.blockIdx.x
+    i = b * SCAN_THREADS + cuda.threadIdx.x
+    if b > 0 and i < n:
+        data[i] += block_sums[b - 1]
+
+
+def _inclusive_scan(data, n: int, level: int = 0) -> None:
+    """In-place inclusive prefix sum of data[:n] (int64 device array), hierarchical."""
+    nb = _blocks(n, SCAN_THREADS)
+    sums = _buffer(f"scan{level}", nb, np.int64)
+    _scan_blocks_kernel[nb, SCAN_THREADS](data, n, sums)
+    if nb > 1:
+        _inclusive_scan(sums, nb, level + 1)
+        _add_block_offsets_kernel[nb, SCAN_THREADS](data, n, sums)
+
+
+@cuda.jit
+def _copy_int_kernel(src, dst, n):
+    i = cuda.grid(1)
+    if i < n:
+        dst[i] = src[i]
+
+
+@cuda.jit
+def _scatter_kernel(cell_id, fill, order):
+    i = cuda.grid(1)
+    if i < cell_id.shape[0]:
+        slot = cuda.atomic.add(fill, cell_id[i], 1)
+        order[slot] = i
+
+
+@cuda.jit
+def _sort_cells_kernel(cell_start, n_cells, order):
+    """Insertion sort of each cell's slots by original index (restores the stable order)."""
+    c = cuda.grid(1)
+    if c >= n_cells:
+        return
+    lo = cell_start[c]
+    hi = cell_start[c + 1]
+    for k in range(lo + 1, hi):
+        v = order[k]
+        j = k - 1
+        while j >= lo and order[j] > v:
+            order[j + 1] = order[j]
+            j -= 1
+        order[j + 1] = v
+
+
+def counting_sort(cell_id, n_cells, order, cell_start) -> None:
+    """Stable counting sort by cell: ``order`` lists particles cell by cell.
+
+    Args:
+        cell_id: (n,) int64 cell of each particle.
+        n_cells: number of cells.
+        order: (n,) int64 output permutation (new position -> old index).
+        cell_start: (n_cells + 1,) int64 output; cell c holds sorted slots
+            cell_start[c] .. cell_start[c+1]-1.
+    """
+    n = cell_id.shape[0]
+    m = n_cells + 1
+    _fill_int_kernel[_blocks(m), THREADS_PER_BLOCK](cell_start, 0)
+    if n == 0:
+        return
+    _histogram_kernel[_blocks(n), THREADS_PER_BLOCK](cell_id, cell_start)
+    _inclusive_scan(cell_start, m)
+    fill = _buffer("fill", n_cells, np.int64)
+    _copy_int_kernel[_blocks(n_cells), THREADS_PER_BLOCK](cell_start, fill, n_cells)
+    _scatter_kernel[_blocks(n), THREADS_PER_BLOCK](cell_id, fill, order)
+    _sort_cells_kernel[_blocks(n_cells), THREADS_PER_BLOCK](cell_start, n_cells, order)
+
+
+@cuda.jit
+def _gather_rows_kernel(src, order, dst):
+    i = cuda.grid(1)
+    if i < order.shape[0]:
+        j = order[i]
+        for k in range(src.shape[0]):
+            dst[k, i] = src[k, j]
+
+
+@cuda.jit
+def _gather_values_kernel(src, order, dst):
+    i = cuda.grid(1)
+    if i < order.shape[0]:
+        dst[i] = src[order[i]]
+
+
+def gather_rows(src, order, dst) -> None:
+    """dst[:, i] = src[:, order[i]] for a (k, n) array."""
+    n = order.shape[0]
+    if n:
+        _gather_rows_kernel[_blocks(n), THREADS_PER_BLOCK](src, order, dst)
+
+
+def gather_values(src, order, dst) -> None:
+    """dst[i] = src[order[i]] for an (n,) float array."""
+    n = order.shape[0]
+    if n:
+        _gather_values_kernel[_blocks(n), THREADS_PER_BLOCK](src, order, dst)
+
+
+def gather_ids(src, order, dst) -> None:
+    """dst[i] = src[order[i]] for an (n,) int64 array."""
+    gather_values(src, order, dst)
+
+
+# ---- fluid state and interactions ----------------------------------------------------------------
+
+@cuda.jit
+def _pressure_kernel(rho, rho0, b_tait, p):
+    i = cuda.grid(1)
+    if i < rho.shape[0]:
+        p[i] = tait_pressure(rho[i], rho0, b_tait)
+
+
+def compute_pressure(rho, rho0, b_tait, p) -> None:
+    """Tait pressure of every fluid particle: rho (n,) [kg/m^3] -> p (n,) [Pa]."""
+    n = rho.shape[0]
+    if n:
+        r = _real(rho)
+        _pressure_kernel[_blocks(n), THREADS_PER_BLOCK](rho, r(rho0), r(b_tait), p)
+
+
+@cuda.jit
+def _solid_pressure_kernel(
+    s_pos, s_acc, f_pos, f_rho, f_p, f_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len,
+    h, norm, gravity, rho0, b_tait, s_p, s_rho,
+):
+    s = cuda.grid(1)
+    if s >= s_pos.shape[1]:
+        return
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    xs, ys, zs = s_pos[0, s], s_pos[1, s], s_pos[2, s]
+    cx = cell_coord(xs, grid_lo[0], grid_inv_cell[0], nx)
+    cy = cell_coord(ys, grid_lo[1], grid_inv_cell[1], ny)
+    cz = cell_coord(zs, grid_lo[2], grid_inv_cell[2], nz)
+    sum_w = 0.0
+    sum_pw = 0.0
+    sum_rx = 0.0
+    sum_ry = 0.0
+    sum_rz = 0.0
+    for dz in range(-1, 2):
+        kz = neighbour_cell(cz, dz, nz, periodic[2])
+        if kz < 0 or (nz == 1 and dz != 0):
+            continue
+        for dy in range(-1, 2):
+            ky = neighbour_cell(cy, dy, ny, periodic[1])
+            if ky < 0:
+                continue
+            for dx in range(-1, 2):
+                kx = neighbour_cell(cx, dx, nx, periodic[0])
+                if kx < 0:
+                    continue
+                c = (kz * ny + ky) * nx + kx
+                for f in range(f_cell_start[c], f_cell_start[c + 1]):
+                    rx = min_image(xs - f_pos[0, f], box_len[0], periodic[0])
+                    ry = min_image(ys - f_pos[1, f], box_len[1], periodic[1])
+                    rz = min_image(zs - f_pos[2, f], box_len[2], periodic[2])
+                    r2 = rx * rx + ry * ry + rz * rz
+                    if r2 >= support2:
+                        continue
+                    w = kernel_w(math.sqrt(r2), h, norm)
+                    sum_w += w
+                    sum_pw += f_p[f] * w
+                    rw = f_rho[f] * w
+                    sum_rx += rw * rx
+                    sum_ry += rw * ry
+                    sum_rz += rw * rz
+    p = 0.0
+    if sum_w > 0.0:
+        p = (
+            sum_pw
+            + (gravity[0] - s_acc[0, s]) * sum_rx
+            + (gravity[1] - s_acc[1, s]) * sum_ry
+            + (gravity[2] - s_acc[2, s]) * sum_rz
+        ) / sum_w
+        if p < 0.0:
+            p = 0.0
+    s_p[s] = p
+    s_rho[s] = tait_density(p, rho0, b_tait)
+
+
+def compute_solid_pressure(
+    s_pos, s_acc, f_pos, f_rho, f_p, f_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len,
+    h, norm, gravity, rho0, b_tait, s_p, s_rho,
+) -> None:
+    """Pressure and density of solid particles extrapolated from the fluid (Adami et al. 2012).
+
+    p_s = [sum_f p_f W_sf + (g - a_s) . sum_f rho_f r_sf W_sf] / sum_f W_sf, clipped at 0;
+    rho_s from the inverse Tait EOS. Arguments as in ``sph_core.backends.cpu``.
+
+    Args:
+        s_pos, s_acc: (3, ns) solid positions [m] and accelerations [m/s^2].
+        f_pos, f_rho, f_p: fluid positions (3, nf) [m], densities [kg/m^3], pressures [Pa].
+        f_cell_start: (n_cells + 1,) fluid cell offsets.
+        gravity: (3,) [m/s^2] device array.
+        s_p, s_rho: (ns,) outputs [Pa], [kg/m^3].
+    """
+    n = s_pos.shape[1]
+    if n == 0:
+        return
+    r = _real(f_pos)
+    _solid_pressure_kernel[_blocks(n), THREADS_PER_BLOCK](
+        s_pos, s_acc, f_pos, f_rho, f_p, f_cell_start, grid_lo, grid_inv_cell, grid_n, periodic,
+        box_len, r(h), r(norm), gravity, r(rho0), r(b_tait), s_p, s_rho,
+    )
+
+
+@cuda.jit
+def _acceleration_kernel(
+    f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
+    s_pos, s_vel, s_rho, s_p, s_volume, s_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len,
+    h, norm, mu, alpha_av, c0, gravity, acc,
+):
+    a = cuda.grid(1)
+    if a >= f_pos.shape[1]:
+        return
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
+    vxa, vya, vza = f_vel[0, a], f_vel[1, a], f_vel[2, a]
+    rho_a = f_rho[a]
+    p_a = f_p[a]
+    cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
+    cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
+    cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    for dz in range(-1, 2):
+        kz = neighbour_cell(cz, dz, nz, periodic[2])
+        if kz < 0 or (nz == 1 and dz != 0):
+            continue
+        for dy in range(-1, 2):
+            ky = neighbour_cell(cy, dy, ny, periodic[1])
+            if ky < 0:
+                continue
+            for dx in range(-1, 2):
+                kx = neighbour_cell(cx, dx, nx, periodic[0])
+                if kx < 0:
+                    continue
+                c = (kz * ny + ky) * nx + kx
+                for b in range(f_cell_start[c], f_cell_start[c + 1]):
+                    rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
+                    ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
+                    rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
+                    r2 = rx * rx + ry * ry + rz * rz
+                    if r2 >= support2 or b == a:
+                        continue
+                    fw = kernel_dw_dr_over_r(math.sqrt(r2), h, norm)
+                    m_b = f_mass[b]
+                    rho_b = f_rho[b]
+                    vx = vxa - f_vel[0, b]
+                    vy = vya - f_vel[1, b]
+                    vz = vza - f_vel[2, b]
+                    pf = pressure_pair_factor(p_a, rho_a, f_p[b], rho_b)
+                    if alpha_av != 0.0:
+                        pf += monaghan_viscous_factor(
+                            vx * rx + vy * ry + vz * rz, alpha_av, c0, h, rho_a, rho_b, r2
+                        )
+                    fp = m_b * pf * fw
+                    fv = m_b * morris_viscous_factor(mu, mu, rho_a, rho_b, r2, h) * fw * r2
+                    ax += -fp * rx + fv * vx
+                    ay += -fp * ry + fv * vy
+                    az += -fp * rz + fv * vz
+                for s in range(s_cell_start[c], s_cell_start[c + 1]):
+                    rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
+                    ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
+                    rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
+                    r2 = rx * rx + ry * ry + rz * rz
+                    if r2 >= support2:
+                        continue
+                    fw = kernel_dw_dr_over_r(math.sqrt(r2), h, norm)
+                    rho_s = s_rho[s]
+                    m_s = rho_s * s_volume[s]
+                    vx = vxa - s_vel[0, s]
+                    vy = vya - s_vel[1, s]
+                    vz = vza - s_vel[2, s]
+                    pf = pressure_pair_factor(p_a, rho_a, s_p[s], rho_s)
+                    if alpha_av != 0.0:
+                        pf += monaghan_viscous_factor(
+                            vx * rx + vy * ry + vz * rz, alpha_av, c0, h, rho_a, rho_s, r2
+                        )
+                    fp = m_s * pf * fw
+                    fv = m_s * morris_viscous_factor(mu, mu, rho_a, rho_s, r2, h) * fw * r2
+                    ax += -fp * rx + fv * vx
+                    ay += -fp * ry + fv * vy
+                    az += -fp * rz + fv * vz
+    acc[0, a] = ax + gravity[0]
+    acc[1, a] = ay + gravity[1]
+    acc[2, a] = az + gravity[2]
+
+
+def compute_acceleration(
+    f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
+    s_pos, s_vel, s_rho, s_p, s_volume, s_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len,
+    h, norm, mu, alpha_av, c0, gravity, acc,
+) -> None:
+    """Momentum rate of every fluid particle (WCSPH, DESIGN.md section 2).
+
+    dv_a/dt = g - sum_b m_b (p_a/rho_a^2 + p_b/rho_b^2) grad_a W_ab
+              + sum_b m_b (mu_a + mu_b) (r_ab . grad_a W_ab) v_ab / (rho_a rho_b (r^2 + 0.01 h^2))
+    over fluid and solid neighbours.
+
+    Args:
+        f_pos, f_vel: (3, nf) fluid positions [m], velocities [m/s].
+        f_rho, f_p, f_mass: (nf,) density [kg/m^3], pressure [Pa], mass [kg].
+        f_cell_start, s_cell_start: (n_cells + 1,) cell offsets of fluid and solid particles.
+        s_pos, s_vel: (3, ns) solid positions [m] and velocities [m/s].
+        s_rho, s_p, s_volume: (ns,) solid density, pressure, volume [m^3].
+        h: smoothing length [m]; norm: kernel normalisation; mu: dynamic viscosity [Pa s].
+        alpha_av: Monaghan artificial-viscosity coefficient (0 = off); c0: sound speed [m/s].
+        gravity: (3,) [m/s^2] device array.
+        acc: (3, nf) output [m/s^2].
+
+    References:
+        Monaghan (1994), doi:10.1006/jcph.1994.1034; Morris et al. (1997),
+        doi:10.1006/jcph.1997.5776.
+    """
+    n = f_pos.shape[1]
+    if n == 0:
+        return
+    r = _real(f_pos)
+    _acceleration_kernel[_blocks(n), THREADS_PER_BLOCK](
+        f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
+        s_pos, s_vel, s_rho, s_p, s_volume, s_cell_start,
+        grid_lo, grid_inv_cell, grid_n, periodic, box_len,
+        r(h), r(norm), r(mu), r(alpha_av), r(c0), gravity, acc,
+    )
+
+
+@cuda.jit
+def _density_rate_kernel(
+    f_pos, f_vel, f_rho, f_mass, f_cell_start,
+    s_pos, s_vel, s_rho, s_volume, s_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len,
+    h, norm, delta_coeff, drho_dt,
+):
+    a = cuda.grid(1)
+    if a >= f_pos.shape[1]:
+        return
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
+    vxa, vya, vza = f_vel[0, a], f_vel[1, a], f_vel[2, a]
+    rho_a = f_rho[a]
+    cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
+    cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
+    cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+    drho = 0.0
+    for dz in range(-1, 2):
+        kz = neighbour_cell(cz, dz, nz, periodic[2])
+        if kz < 0 or (nz == 1 and dz != 0):
+            continue
+        for dy in range(-1, 2):
+            ky = neighbour_cell(cy, dy, ny, periodic[1])
+            if ky < 0:
+                continue
+            for dx in range(-1, 2):
+                kx = neighbour_cell(cx, dx, nx, periodic[0])
+                if kx < 0:
+                    continue
+                c = (kz * ny + ky) * nx + kx
+                for b in range(f_cell_start[c], f_cell_start[c + 1]):
+                    rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
+                    ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
+                    rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
+                    r2 = rx * rx + ry * ry + rz * rz
+                    if r2 >= support2 or b == a:
+                        continue
+                    fw = kernel_dw_dr_over_r(math.sqrt(r2), h, norm)
+                    m_b = f_mass[b]
+                    drho += m_b * fw * (
+                        (vxa - f_vel[0, b]) * rx + (vya - f_vel[1, b]) * ry
+                        + (vza - f_vel[2, b]) * rz
+                    )
+                    if delta_coeff != 0.0:
+                        drho += (
+                            delta_coeff * (m_b / f_rho[b])
+                            * delta_sph_factor(rho_a, f_rho[b], r2, h) * fw * r2
+                        )
+                for s in range(s_cell_start[c], s_cell_start[c + 1]):
+                    rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
+                    ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
+                    rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
+                    r2 = rx * rx + ry * ry + rz * rz
+                    if r2 >= support2:
+                        continue
+                    fw = kernel_dw_dr_over_r(math.sqrt(r2), h, norm)
+                    m_s = s_rho[s] * s_volume[s]
+                    drho += m_s * fw * (
+                        (vxa - s_vel[0, s]) * rx + (vya - s_vel[1, s]) * ry
+                        + (vza - s_vel[2, s]) * rz
+                    )
+    drho_dt[a] = drho
+
+
+def compute_density_rate(
+    f_pos, f_vel, f_rho, f_mass, f_cell_start,
+    s_pos, s_vel, s_rho, s_volume, s_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len,
+    h, norm, delta_coeff, drho_dt,
+) -> None:
+    """Continuity rate of every fluid particle, from the corrected velocities v^(n+1).
+
+    drho_a/dt = sum_b m_b v_ab . grad_a W_ab
+                + delta h c0 sum_b V_b 2 (rho_a - rho_b) r_ab . grad_a W_ab / (r^2 + 0.01 h^2)
+
+    Args:
+        f_pos, f_vel: (3, nf) fluid positions [m], velocities [m/s].
+        f_rho, f_mass: (nf,) density [kg/m^3], mass [kg].
+        s_pos, s_vel, s_rho, s_volume: solid positions, velocities, densities, volumes.
+        delta_coeff: delta * h * c0 [m^2/s], 0 disables delta-SPH.
+        drho_dt: (nf,) output [kg/(m^3 s)].
+
+    References:
+        Molteni & Colagrossi (2009), doi:10.1016/j.cpc.2008.12.004.
+    """
+    n = f_pos.shape[1]
+    if n == 0:
+        return
+    r = _real(f_pos)
+    _density_rate_kernel[_blocks(n), THREADS_PER_BLOCK](
+        f_pos, f_vel, f_rho, f_mass, f_cell_start,
+        s_pos, s_vel, s_rho, s_volume, s_cell_start,
+        grid_lo, grid_inv_cell, grid_n, periodic, box_len,
+        r(h), r(norm), r(delta_coeff), drho_dt,
+    )
+
+
+@cuda.jit
+def _kick_kernel(vel, acc, dt):
+    i = cuda.grid(1)
+    if i < vel.shape[1]:
+        vel[0, i] += acc[0, i] * dt
+        vel[1, i] += acc[1, i] * dt
+        vel[2, i] += acc[2, i] * dt
+
+
+def kick_velocity(vel, acc, dt) -> None:
+    """Predictor v' = v + a dt for (3, n) arrays."""
+    n = vel.shape[1]
+    if n:
+        _kick_kernel[_blocks(n), THREADS_PER_BLOCK](vel, acc, _real(vel)(dt))
+
+
+@cuda.jit
+def _velocity_correction_kernel(
+    f_pos, f_vel, s_pos, s_vel, s_volume, s_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, share,
+):
+    a = cuda.grid(1)
+    if a >= f_pos.shape[1]:
+        return
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
+    cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
+    cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
+    cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+    wsum = 0.0
+    dvx = 0.0
+    dvy = 0.0
+    dvz = 0.0
+    for dz in range(-1, 2):
+        kz = neighbour_cell(cz, dz, nz, periodic[2])
+        if kz < 0 or (nz == 1 and dz != 0):
+            continue
+        for dy in range(-1, 2):
+            ky = neighbour_cell(cy, dy, ny, periodic[1])
+            if ky < 0:
+                continue
+            for dx in range(-1, 2):
+                kx = neighbour_cell(cx, dx, nx, periodic[0])
+                if kx < 0:
+                    continue
+                c = (kz * ny + ky) * nx + kx
+                for s in range(s_cell_start[c], s_cell_start[c + 1]):
+                    rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
+                    ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
+                    rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
+                    r2 = rx * rx + ry * ry + rz * rz
+                    if r2 >= support2:
+                        continue
+                    r = math.sqrt(r2)
+                    alpha = solid_contact_weight(r, spacing)
+                    if alpha == 0.0:
+                        continue
+                    w = alpha * s_volume[s] * kernel_w(r, h, norm)
+                    wsum += w
+                    dvx += w * (s_vel[0, s] - f_vel[0, a])
+                    dvy += w * (s_vel[1, s] - f_vel[1, a])
+                    dvz += w * (s_vel[2, s] - f_vel[2, a])
+    scale = 1.0
+    if wsum > 1.0:
+        scale = 1.0 / wsum
+    share[a] = scale
+    f_vel[0, a] += scale * dvx
+    f_vel[1, a] += scale * dvy
+    f_vel[2, a] += scale * dvz
+
+
+def apply_velocity_correction(
+    f_pos, f_vel, s_pos, s_vel, s_volume, s_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, share,
+) -> None:
+    """Velocity-correction interaction of fluid with solid particles (Sakaguchi & Nishiura).
+
+    v_f <- v'_f + scale_f sum_s alpha(r_fs) V_s W_fs (v_s - v'_f), with the summed weight capped
+    at 1; ``share[f]`` = scale_f.
+
+    Args:
+        f_pos, f_vel: (3, nf) fluid positions [m], predicted velocities [m/s] (updated in place).
+        s_pos, s_vel, s_volume: solid positions (3, ns) [m], velocities (3, ns) [m/s], volumes [m^3].
+        spacing: particle spacing [m] (scale of alpha).
+        share: (nf,) output, the factor applied to every pair weight of fluid particle f.
+    """
+    n = f_pos.shape[1]
+    if n == 0:
+        return
+    r = _real(f_pos)
+    _velocity_correction_kernel[_blocks(n), THREADS_PER_BLOCK](
+        f_pos, f_vel, s_pos, s_vel, s_volume, s_cell_start,
+        grid_lo, grid_inv_cell, grid_n, periodic, box_len, r(h), r(norm), r(spacing), share,
+    )
+
+
+@cuda.jit
+def _drift_kernel(pos, vel, rho, drho_dt, dt, grid_lo, box_len, periodic):
+    i = cuda.grid(1)
+    if i >= pos.shape[1]:
+        return
+    rho[i] += drho_dt[i] * dt
+    for k in range(3):
+        x = pos[k, i] + vel[k, i] * dt
+        if periodic[k]:
+            if x < grid_lo[k]:
+                x += box_len[k]
+            elif x >= grid_lo[k] + box_len[k]:
+                x -= box_len[k]
+        pos[k, i] = x
+
+
+def drift(pos, vel, rho, drho_dt, dt, grid_lo, box_len, periodic) -> None:
+    """rho += drho/dt dt, x += v dt, then wrap periodic axes into [lo, lo + L)."""
+    n = pos.shape[1]
+    if n:
+        _drift_kernel[_blocks(n), THREADS_PER_BLOCK](pos, vel, rho, drho_dt, _real(pos)(dt),
+                                                     grid_lo, box_len, periodic)
+
+
+@cuda.jit
+def _shepard_kernel(
+    f_pos, f_rho, f_mass, f_cell_start, s_pos, s_rho, s_volume, s_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, rho_out,
+):
+    a = cuda.grid(1)
+    if a >= f_pos.shape[1]:
+        return
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
+    cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
+    cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
+    cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+    num = 0.0
+    den = 0.0
+    for dz in range(-1, 2):
+        kz = neighbour_cell(cz, dz, nz, periodic[2])
+        if kz < 0 or (nz == 1 and dz != 0):
+            continue
+        for dy in range(-1, 2):
+            ky = neighbour_cell(cy, dy, ny, periodic[1])
+            if ky < 0:
+                continue
+            for dx in range(-1, 2):
+                kx = neighbour_cell(cx, dx, nx, periodic[0])
+                if kx < 0:
+                    continue
+                c = (kz * ny + ky) * nx + kx
+                for b in range(f_cell_start[c], f_cell_start[c + 1]):
+                    rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
+                    ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
+                    rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
+                    r2 = rx * rx + ry * ry + rz * rz
+                    if r2 >= support2:
+                        continue
+                    w = kernel_w(math.sqrt(r2), h, norm)
+                    num += f_mass[b] * w
+                    den += f_mass[b] / f_rho[b] * w
+                for s in range(s_cell_start[c], s_cell_start[c + 1]):
+                    rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
+                    ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
+                    rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
+                    r2 = rx * rx + ry * ry + rz * rz
+                    if r2 >= support2:
+                        continue
+                    w = kernel_w(math.sqrt(r2), h, norm)
+                    num += s_rho[s] * s_volume[s] * w
+                    den += s_volume[s] * w
+    rho_out[a] = num / den if den > 0.0 else f_rho[a]
+
+
+def shepard_density(
+    f_pos, f_rho, f_mass, f_cell_start, s_pos, s_rho, s_volume, s_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, rho_out,
+) -> None:
+    """Shepard re-initialisation rho_a = sum_b m_b W_ab / sum_b (m_b/rho_b) W_ab (fluid + solid).
+
+    References:
+        Colagrossi & Landrini (2003), J. Comput. Phys. 191, 448-475,
+        doi:10.1016/S0021-9991(03)00324-3.
+    """
+    n = f_pos.shape[1]
+    if n == 0:
+        return
+    r = _real(f_pos)
+    _shepard_kernel[_blocks(n), THREADS_PER_BLOCK](
+        f_pos, f_rho, f_mass, f_cell_start, s_pos, s_rho, s_volume, s_cell_start,
+        grid_lo, grid_inv_cell, grid_n, periodic, box_len, r(h), r(norm), rho_out,
+    )
+
+
+@cuda.jit
+def _max_norms_partial_kernel(vel, acc, partial):
+    """Per-block maxima of |v|^2 and |a|^2 over a grid-stride loop -> partial (2, blocks)."""
+    sv = cuda.shared.array(SCAN_THREADS, float64)
+    sa = cuda.shared.array(SCAN_THREADS, float64)
+    t = cuda.threadIdx.x
+    vmax2 = 0.0
+    amax2 = 0.0
+    i = cuda.grid(1)
+    stride = cuda.gridsize(1)
+    while i < vel.shape[1]:
+        v2 = vel[0, i] * vel[0, i] + vel[1, i] * vel[1, i] + vel[2, i] * vel[2, i]
+        a2 = acc[0, i] * acc[0, i] + acc[1, i] * acc[1, i] + acc[2, i] * acc[2, i]
+        vmax2 = max(vmax2, v2)
+        amax2 = max(amax2, a2)
+        i += stride
+    sv[t] = vmax2
+    sa[t] = amax2
+    cuda.syncthreads()
+    half = SCAN_THREADS // 2
+    while half > 0:
+        if t < half:
+            sv[t] = max(sv[t], sv[t + half])
+            sa[t] = max(sa[t], sa[t + half])
+        cuda.syncthreads()
+        half //= 2
+    if t == 0:
+        partial[0, cuda.blockIdx.x] = sv[0]
+        partial[1, cuda.blockIdx.x] = sa[0]
+
+
+@cuda.jit
+def _max_norms_final_kernel(partial, n_partial, result):
+    """Single block: maxima over the first n_partial partial results, square roots -> result."""
+    sv = cuda.shared.array(SCAN_THREADS, float64)
+    sa = cuda.shared.array(SCAN_THREADS, float64)
+    t = cuda.threadIdx.x
+    vmax2 = 0.0
+    amax2 = 0.0
+    for k in range(t, n_partial, SCAN_THREADS):
+        vmax2 = max(vmax2, partial[0, k])
+        amax2 = max(amax2, partial[1, k])
+    sv[t] = vmax2
+    sa[t] = amax2
+    cuda.syncthreads()
+    half = SCAN_THREADS // 2
+    while half > 0:
+        if t < half:
+            sv[t] = max(sv[t], sv[t + half])
+            sa[t] = max(sa[t], sa[t + half])
+        cuda.syncthreads()
+        half //= 2
+    if t == 0:
+        result[0] = math.sqrt(sv[0])
+        result[1] = math.sqrt(sa[0])
+
+
+_reduce_buffers: dict[str, object] = {}
+
+
+def max_speed_and_accel(vel, acc) -> tuple[float, float]:
+    """(max |v| [m/s], max |a| [m/s^2]) over (3, n) device arrays; only 2 numbers leave the GPU."""
+    if vel.shape[1] == 0:
+        return 0.0, 0.0
+    if not _reduce_buffers:
+        _reduce_buffers["partial"] = cuda.device_array((2, REDUCE_BLOCKS), dtype=np.float64)
+        _reduce_buffers["result"] = cuda.device_array(2, dtype=np.float64)
+    partial, result = _reduce_buffers["partial"], _reduce_buffers["result"]
+    blocks = min(REDUCE_BLOCKS, _blocks(vel.shape[1], SCAN_THREADS))
+    _max_norms_partial_kernel[blocks, SCAN_THREADS](vel, acc, partial)
+    _max_norms_final_kernel[1, SCAN_THREADS](partial, blocks, result)
+    host = result.copy_to_host()
+    return float(host[0]), float(host[1])
+
+
+@cuda.jit
+def _interpolate_kernel(
+    points, f_pos, f_rho, f_p, f_mass, f_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, pressure_out, volume_fraction_out,
+):
+    i = cuda.grid(1)
+    if i >= points.shape[1]:
+        return
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    xa, ya, za = points[0, i], points[1, i], points[2, i]
+    cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
+    cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
+    cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+    sw = 0.0
+    spw = 0.0
+    for dz in range(-1, 2):
+        kz = neighbour_cell(cz, dz, nz, periodic[2])
+        if kz < 0 or (nz == 1 and dz != 0):
+            continue
+        for dy in range(-1, 2):
+            ky = neighbour_cell(cy, dy, ny, periodic[1])
+            if ky < 0:
+                continue
+            for dx in range(-1, 2):
+                kx = neighbour_cell(cx, dx, nx, periodic[0])
+                if kx < 0:
+                    continue
+                c = (kz * ny + ky) * nx + kx
+                for b in range(f_cell_start[c], f_cell_start[c + 1]):
+                    rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
+                    ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
+                    rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
+                    r2 = rx * rx + ry * ry + rz * rz
+                    if r2 >= support2:
+                        continue
+                    vw = f_mass[b] / f_rho[b] * kernel_w(math.sqrt(r2), h, norm)
+                    sw += vw
+                    spw += vw * f_p[b]
+    volume_fraction_out[i] = sw
+    pressure_out[i] = spw / sw if sw > 1e-12 else 0.0
+
+
+def interpolate_fields(
+    points, f_pos, f_rho, f_p, f_mass, f_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, pressure_out, volume_fraction_out,
+) -> None:
+    """Kernel interpolation at arbitrary points from the fluid.
+
+    pressure_out = sum_f V_f p_f W / sum_f V_f W; volume_fraction_out = sum_f V_f W.
+
+    Args:
+        points: (3, np) sample points [m] (device array).
+        pressure_out, volume_fraction_out: (np,) device outputs [Pa], [-].
+    """
+    n = points.shape[1]
+    if n == 0:
+        return
+    r = _real(f_pos)
+    _interpolate_kernel[_blocks(n), THREADS_PER_BLOCK](
+        points, f_pos, f_rho, f_p, f_mass, f_cell_start,
+        grid_lo, grid_inv_cell, grid_n, periodic, box_len, r(h), r(norm), pressure_out,
+        volume_fraction_out,
+    )
+
+
+# ---- fluid forces on solid particles (coupling) --------------------------------------------------
+
+@cuda.jit
+def _solid_forces_kernel(
+    s_pos, s_vel, s_rho, s_p, s_volume, f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, mu, alpha_av, c0, force,
+):
+    s = cuda.grid(1)
+    if s >= s_pos.shape[1]:
+        return
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    xs, ys, zs = s_pos[0, s], s_pos[1, s], s_pos[2, s]
+    rho_s = s_rho[s]
+    m_s = rho_s * s_volume[s]
+    cx = cell_coord(xs, grid_lo[0], grid_inv_cell[0], nx)
+    cy = cell_coord(ys, grid_lo[1], grid_inv_cell[1], ny)
+    cz = cell_coord(zs, grid_lo[2], grid_inv_cell[2], nz)
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    for dz in range(-1, 2):
+        kz = neighbour_cell(cz, dz, nz, periodic[2])
+        if kz < 0 or (nz == 1 and dz != 0):
+            continue
+        for dy in range(-1, 2):
+            ky = neighbour_cell(cy, dy, ny, periodic[1])
+            if ky < 0:
+                continue
+            for dx in range(-1, 2):
+                kx = neighbour_cell(cx, dx, nx, periodic[0])
+                if kx < 0:
+                    continue
+                c = (kz * ny + ky) * nx + kx
+                for f in range(f_cell_start[c], f_cell_start[c + 1]):
+                    # r and v of the pair as seen from the fluid particle (a = f, b = s)
+                    rx = min_image(f_pos[0, f] - xs, box_len[0], periodic[0])
+                    ry = min_image(f_pos[1, f] - ys, box_len[1], periodic[1])
+                    rz = min_image(f_pos[2, f] - zs, box_len[2], periodic[2])
+                    r2 = rx * rx + ry * ry + rz * rz
+                    if r2 >= support2:
+                        continue
+                    fw = kernel_dw_dr_over_r(math.sqrt(r2), h, norm)
+                    rho_f = f_rho[f]
+                    vx = f_vel[0, f] - s_vel[0, s]
+                    vy = f_vel[1, f] - s_vel[1, s]
+                    vz = f_vel[2, f] - s_vel[2, s]
+                    pf = pressure_pair_factor(f_p[f], rho_f, s_p[s], rho_s)
+                    if alpha_av != 0.0:
+                        pf += monaghan_viscous_factor(
+                            vx * rx + vy * ry + vz * rz, alpha_av, c0, h, rho_f, rho_s, r2
+                        )
+                    fp = m_s * pf * fw
+                    fv = m_s * morris_viscous_factor(mu, mu, rho_f, rho_s, r2, h) * fw * r2
+                    m_f = f_mass[f]
+                    fx -= m_f * (-fp * rx + fv * vx)
+                    fy -= m_f * (-fp * ry + fv * vy)
+                    fz -= m_f * (-fp * rz + fv * vz)
+    force[0, s] = fx
+    force[1, s] = fy
+    force[2, s] = fz
+
+
+def compute_solid_forces(
+    s_pos, s_vel, s_rho, s_p, s_volume, f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, mu, alpha_av, c0, force,
+) -> None:
+    """Pressure, viscous and artificial-viscosity force of the fluid on every solid particle.
+
+    Each pair term has the operands and order of ``compute_acceleration`` (momentum conserved).
+
+    Args:
+        s_pos, s_vel: (3, ns) solid positions [m], velocities [m/s].
+        s_rho, s_p, s_volume: (ns,) solid density, pressure [Pa], volume [m^3].
+        f_pos, f_vel: (3, nf) fluid positions, velocities at the start of the step.
+        f_rho, f_p, f_mass: (nf,) fluid density, pressure, mass.
+        force: (3, ns) output [N].
+    """
+    n = s_pos.shape[1]
+    if n == 0:
+        return
+    r = _real(f_pos)
+    _solid_forces_kernel[_blocks(n), THREADS_PER_BLOCK](
+        s_pos, s_vel, s_rho, s_p, s_volume, f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
+        grid_lo, grid_inv_cell, grid_n, periodic, box_len, r(h), r(norm), r(mu), r(alpha_av),
+        r(c0), force,
+    )
+
+
+@cuda.jit
+def _correction_forces_kernel(
+    s_pos, s_vel, s_volume, f_pos, f_vel_pred, f_mass, f_share, f_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, dt, force,
+):
+    s = cuda.grid(1)
+    if s >= s_pos.shape[1]:
+        return
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    xs, ys, zs = s_pos[0, s], s_pos[1, s], s_pos[2, s]
+    cx = cell_coord(xs, grid_lo[0], grid_inv_cell[0], nx)
+    cy = cell_coord(ys, grid_lo[1], grid_inv_cell[1], ny)
+    cz = cell_coord(zs, grid_lo[2], grid_inv_cell[2], nz)
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    for dz in range(-1, 2):
+        kz = neighbour_cell(cz, dz, nz, periodic[2])
+        if kz < 0 or (nz == 1 and dz != 0):
+            continue
+        for dy in range(-1, 2):
+            ky = neighbour_cell(cy, dy, ny, periodic[1])
+            if ky < 0:
+                continue
+            for dx in range(-1, 2):
+                kx = neighbour_cell(cx, dx, nx, periodic[0])
+                if kx < 0:
+                    continue
+                c = (kz * ny + ky) * nx + kx
+                for f in range(f_cell_start[c], f_cell_start[c + 1]):
+                    rx = min_image(f_pos[0, f] - xs, box_len[0], periodic[0])
+                    ry = min_image(f_pos[1, f] - ys, box_len[1], periodic[1])
+                    rz = min_image(f_pos[2, f] - zs, box_len[2], periodic[2])
+                    r2 = rx * rx + ry * ry + rz * rz
+                    if r2 >= support2:
+                        continue
+                    r = math.sqrt(r2)
+                    alpha = solid_contact_weight(r, spacing)
+                    if alpha == 0.0:
+                        continue
+                    w = f_share[f] * (alpha * s_volume[s] * kernel_w(r, h, norm))
+                    m_f = f_mass[f]
+                    fx -= m_f * w * (s_vel[0, s] - f_vel_pred[0, f]) / dt
+                    fy -= m_f * w * (s_vel[1, s] - f_vel_pred[1, f]) / dt
+                    fz -= m_f * w * (s_vel[2, s] - f_vel_pred[2, f]) / dt
+    force[0, s] += fx
+    force[1, s] += fy
+    force[2, s] += fz
+
+
+def add_solid_correction_forces(
+    s_pos, s_vel, s_volume, f_pos, f_vel_pred, f_mass, f_share, f_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, dt, force,
+) -> None:
+    """Add the reaction of the velocity correction to the force on every solid particle.
+
+    Args:
+        f_vel_pred: (3, nf) fluid velocities v' before the correction [m/s].
+        f_share: (nf,) the cap factor each fluid particle applied (``apply_velocity_correction``).
+        dt: the step [s]. force: (3, ns) accumulated [N].
+    """
+    n = s_pos.shape[1]
+    if n == 0:
+        return
+    r = _real(f_pos)
+    _correction_forces_kernel[_blocks(n), THREADS_PER_BLOCK](
+        s_pos, s_vel, s_volume, f_pos, f_vel_pred, f_mass, f_share, f_cell_start,
+        grid_lo, grid_inv_cell, grid_n, periodic, box_len, r(h), r(norm), r(spacing), r(dt),
+        force,
+    )
