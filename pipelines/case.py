@@ -30,9 +30,10 @@ class Case:
     tank_lower: np.ndarray  # (3,) [m]
     tank_upper: np.ndarray  # (3,) [m]
 
-    def system(self) -> FluidSystem:
-        """A fresh fluid system for this case."""
-        return FluidSystem(self.params, self.fluid, self.solids, solids_move=False)
+    def system(self, backend: str = "cpu", precision: str = "float64") -> FluidSystem:
+        """A fresh fluid system for this case on ``backend`` ("cpu" or "cuda") in ``precision``."""
+        return FluidSystem(self.params, self.fluid, self.solids, solids_move=False,
+                           backend=backend, precision=precision)
 
 
 def _axis_counts(lower: np.ndarray, upper: np.ndarray, dx: float, dim: int) -> list[int]:

@@ -100,7 +100,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from pipelines.runner import Runner
 
     runner = Runner(scn, out, source=source, threads=args.threads, max_steps=args.max_steps,
-                    quiet=args.quiet, restart=args.restart)
+                    quiet=args.quiet, restart=args.restart, backend=args.backend,
+                    precision=args.precision)
     result = runner.run()
     plots = write_plots(scn, out)
     print(f"{scn.name}: {result.status} at t = {result.sim_time_s:.4g} s after {result.steps} steps"

@@ -68,6 +68,8 @@ class Runner:
         quiet: bool = False,
         restart: Path | None = None,
         snapshots: bool = True,
+        backend: str = "cpu",
+        precision: str = "float64",
     ) -> None:
         self.scenario = scenario
         self.out_dir = Path(out_dir)
@@ -84,7 +86,7 @@ class Runner:
         self.restart = restart
         self.snapshots = snapshots
         self.case: Case = build_case(scenario, source)
-        self.system: FluidSystem = self.case.system()
+        self.system: FluidSystem = self.case.system(backend=backend, precision=precision)
         tl, tu = self.case.tank_lower, self.case.tank_upper
         self.probes = ProbeSet(scenario.probe, scenario.dimension, tl, tu, scenario.sph.particle_spacing_m)
         self.checkpoint_path = self.out_dir / "checkpoint.npz"
@@ -92,18 +94,15 @@ class Runner:
     # ---- checkpoints ----------------------------------------------------------------------------
     def _state_arrays(self) -> dict[str, np.ndarray]:
         arrays = {}
-        for fam, ps in (("fluid", self.system.fluid), ("solid", self.system.solids)):
+        for fam, ps in zip(("fluid", "solid"), self.system.to_host(), strict=True):
             for name in _PARTICLE_FIELDS:
                 arrays[f"{fam}.{name}"] = getattr(ps, name)
         return arrays
 
     def _restore(self, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
-        for fam in ("fluid", "solid"):
-            ps = ParticleSet(**{n: arrays[f"{fam}.{n}"] for n in _PARTICLE_FIELDS})
-            if fam == "fluid":
-                self.system.fluid = ps
-            else:
-                self.system.solids = ps
+        fluid, solids = (ParticleSet(**{n: arrays[f"{fam}.{n}"] for n in _PARTICLE_FIELDS})
+                         for fam in ("fluid", "solid"))
+        self.system.load_state(fluid, solids)
         self.system.time = meta["time_s"]
         self.system.step_count = meta["steps"]
 
@@ -189,7 +188,8 @@ class Runner:
     def _snapshot(self, snaps: SnapshotWriter) -> None:
         s = self.system
         s.compute_pressures()
-        snaps.write(s.time, s.fluid, s.solids, s.solids_move)
+        fluid, solids = s.to_host()
+        snaps.write(s.time, fluid, solids, s.solids_move)
 
     def _check_health(self) -> None:
         problem = self.system.check_health()
@@ -201,7 +201,7 @@ class Runner:
 
     def _leak_check(self) -> str | None:
         """A diagnostic if a fluid particle crossed a tank wall (through the wall layers)."""
-        f = self.system.fluid.position
+        f = self.system.host("fluid", "position")
         dim = self.scenario.dimension
         dx = self.scenario.sph.particle_spacing_m
         periodic = list(self.scenario.tank.periodic) or [False] * dim
@@ -223,8 +223,8 @@ class Runner:
             "scenario_source": self.source,
             "status": status,
             "message": message,
-            "backend": "cpu",
-            "precision": "float64",
+            "backend": s.backend,
+            "precision": s.precision,
             "threads": self.threads,
             "mpi_ranks": 1,
             "particles": {"fluid": s.fluid.count, "solid": s.solids.count, "total": n_all},
