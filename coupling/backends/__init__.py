@@ -1,0 +1,1 @@
+"""Loop shells of the coupling (CPU: numba prange)."""

@@ -1,0 +1,369 @@
+"""CPU backend of the coupling: numba ``prange`` gather kernels over solid particles and bodies.
+
+Solid particles are cell-sorted by ``sph_core`` every step, so every per-particle datum owned by
+the coupling is stored by *local id* ``i = ids[s] - id0`` and fetched through the persistent id of
+the slot ``s``. Each thread writes only the slot, id or body it owns; per-body sums run over the
+body's contiguous id range in id order, so results do not depend on the thread count or on the
+cell order.
+
+Body kinds: ``FIXED`` (never moves), ``PRESCRIBED`` (wall or plate with imposed velocity), ``DEM``
+(kinematics from a ``dem_stage`` sphere, one sphere per solid particle).
+"""
+
+import numpy as np
+from numba import njit, prange
+
+from coupling import coupling_math
+from sph_core.backends import cpu as sph_cpu
+
+FIXED = 0
+PRESCRIBED = 1
+DEM = 2
+
+_jit_inline = njit(inline="always", cache=True)
+rigid_point_velocity = _jit_inline(coupling_math.rigid_point_velocity)
+
+
+@_jit_inline
+def _wrap(x, lo, length, periodic):
+    if periodic:
+        x = lo + (x - lo) % length
+    return x
+
+
+@_jit_inline
+def _min_image(d, length, periodic):
+    if periodic:
+        if d > 0.5 * length:
+            return d - length
+        if d < -0.5 * length:
+            return d + length
+    return d
+
+
+@njit(parallel=True, cache=True)
+def update_solid_kinematics(
+    ids, tag, id0, ref_position, sphere_of, body_kind, body_disp, body_vel, body_acc,
+    dem_pos, dem_vel, inv_dt, grid_lo, box_len, periodic, s_pos, s_vel, s_acc,
+):
+    """Position, velocity and acceleration of every solid particle from its body.
+
+    Prescribed: x = x_ref + d_b(t), v = v_b(t), a = a_b(t). DEM: x and v = v_g + omega x r of the
+    particle's sphere (``dem_stage`` evaluates it), a = (v^{n+1} - v^n) / dt (0 when inv_dt = 0).
+    Fixed walls (tag < 0) and fixed bodies are left as they are. Periodic axes are wrapped.
+
+    Args:
+        ids, tag: (ns,) int64 persistent id and body index (-1 = wall) of each slot.
+        id0: smallest solid id. ref_position: (3, ns) [m] initial positions by local id.
+        sphere_of: (ns,) int64 DEM sphere of each local id (-1: none).
+        body_kind: (nb,) int64; body_disp, body_vel, body_acc: (nb, 3) [m], [m/s], [m/s^2].
+        dem_pos, dem_vel: (n_spheres, 3) [m], [m/s].
+        inv_dt: 1 / dt [1/s] of the step just taken, 0 to set a = 0.
+        grid_lo, box_len: (3,) [m]; periodic: (3,) int64.
+        s_pos, s_vel, s_acc: (3, ns) updated in place.
+    """
+    for s in prange(ids.shape[0]):
+        b = tag[s]
+        if b < 0:
+            continue
+        kind = body_kind[b]
+        i = ids[s] - id0
+        if kind == PRESCRIBED:
+            for k in range(3):
+                s_pos[k, s] = _wrap(ref_position[k, i] + body_disp[b, k], grid_lo[k], box_len[k],
+                                    periodic[k])
+                s_vel[k, s] = body_vel[b, k]
+                s_acc[k, s] = body_acc[b, k]
+        elif kind == DEM:
+            j = sphere_of[i]
+            for k in range(3):
+                s_pos[k, s] = _wrap(dem_pos[j, k], grid_lo[k], box_len[k], periodic[k])
+                v_new = dem_vel[j, k]
+                s_acc[k, s] = (v_new - s_vel[k, s]) * inv_dt
+                s_vel[k, s] = v_new
+
+
+@njit(parallel=True, cache=True)
+def scatter_external_force(ids, tag, id0, sphere_of, body_kind, solid_force, external_force):
+    """external_force[sphere] = force of the fluid on the solid particle of that sphere [N].
+
+    Args:
+        solid_force: (3, ns) [N] by slot; external_force: (n_spheres, 3) [N] (one writer each).
+    """
+    for s in prange(ids.shape[0]):
+        b = tag[s]
+        if b < 0 or body_kind[b] != DEM:
+            continue
+        j = sphere_of[ids[s] - id0]
+        for k in range(3):
+            external_force[j, k] = solid_force[k, s]
+
+
+@njit(parallel=True, cache=True)
+def scatter_by_id(ids, id0, slot_values, out):
+    """out[:, ids[s] - id0] = slot_values[:, s] for (3, ns) arrays (slot order -> id order)."""
+    for s in prange(ids.shape[0]):
+        i = ids[s] - id0
+        for k in range(slot_values.shape[0]):
+            out[k, i] = slot_values[k, s]
+
+
+@njit(parallel=True, cache=True)
+def reduce_body_loads(
+    body_first, body_count, force_by_id, position_by_id, body_center, box_len, periodic,
+    force, torque,
+):
+    """Force and torque of the fluid on every body, summed over its ids in id order.
+
+    F_b = sum_s f_s, T_b = sum_s (x_s - c_b) x f_s (minimum image on periodic axes).
+
+    Args:
+        body_first, body_count: (nb,) int64 first local id and number of particles of each body.
+        force_by_id, position_by_id: (3, ns) [N], [m] by local id.
+        body_center: (nb, 3) reference point of the torque [m].
+        force, torque: (nb, 3) outputs [N], [N m].
+    """
+    for b in prange(body_first.shape[0]):
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        for i in range(body_first[b], body_first[b] + body_count[b]):
+            rx = _min_image(position_by_id[0, i] - body_center[b, 0], box_len[0], periodic[0])
+            ry = _min_image(position_by_id[1, i] - body_center[b, 1], box_len[1], periodic[1])
+            rz = _min_image(position_by_id[2, i] - body_center[b, 2], box_len[2], periodic[2])
+            f0 = force_by_id[0, i]
+            f1 = force_by_id[1, i]
+            f2 = force_by_id[2, i]
+            fx += f0
+            fy += f1
+            fz += f2
+            tx += ry * f2 - rz * f1
+            ty += rz * f0 - rx * f2
+            tz += rx * f1 - ry * f0
+        force[b, 0] = fx
+        force[b, 1] = fy
+        force[b, 2] = fz
+        torque[b, 0] = tx
+        torque[b, 1] = ty
+        torque[b, 2] = tz
+
+
+SHAPE_BOX = 0
+SHAPE_CYLINDER = 1
+SHAPE_SPHERE = 2
+
+
+@njit(parallel=True, cache=True)
+def count_inside_bodies(
+    f_pos, body_shape, body_center, body_rotation, body_half, box_len, periodic, inside,
+):
+    """Flag fluid particles whose centre lies inside a body's geometric volume (a leak).
+
+    In the body frame x' = R^T (x - c): box |x'_k| < half_k for all k; cylinder (axis x'_2 in 3-D,
+    a disc in 2-D) x'_0^2 + x'_1^2 < half_0^2 and |x'_2| < half_2; sphere |x'| < half_0.
+
+    Args:
+        f_pos: (3, nf) [m]. body_shape: (nb,) int64 shape code.
+        body_center: (nb, 3) [m]; body_rotation: (nb, 3, 3) body -> space; body_half: (nb, 3) [m].
+        inside: (nf,) int64 output, index of the body the particle is in, or -1.
+    """
+    nb = body_shape.shape[0]
+    for a in prange(f_pos.shape[1]):
+        hit = -1
+        for b in range(nb):
+            d0 = _min_image(f_pos[0, a] - body_center[b, 0], box_len[0], periodic[0])
+            d1 = _min_image(f_pos[1, a] - body_center[b, 1], box_len[1], periodic[1])
+            d2 = _min_image(f_pos[2, a] - body_center[b, 2], box_len[2], periodic[2])
+            rot = body_rotation[b]
+            x0 = rot[0, 0] * d0 + rot[1, 0] * d1 + rot[2, 0] * d2
+            x1 = rot[0, 1] * d0 + rot[1, 1] * d1 + rot[2, 1] * d2
+            x2 = rot[0, 2] * d0 + rot[1, 2] * d1 + rot[2, 2] * d2
+            shape = body_shape[b]
+            if shape == SHAPE_BOX:
+                if (abs(x0) < body_half[b, 0] and abs(x1) < body_half[b, 1]
+                        and abs(x2) < body_half[b, 2]):
+                    hit = b
+            elif shape == SHAPE_CYLINDER:
+                r2 = x0 * x0 + x1 * x1
+                if r2 < body_half[b, 0] ** 2 and abs(x2) < body_half[b, 2]:
+                    hit = b
+            elif x0 * x0 + x1 * x1 + x2 * x2 < body_half[b, 0] ** 2:
+                hit = b
+        inside[a] = hit
+
+
+# ---- no-slip wall velocity (Adami et al. 2012, eq. 23) --------------------------------------------
+@njit(parallel=True, cache=True)
+def compute_noslip_delta(
+    s_pos, s_vel, f_pos, f_vel, f_cell_start, grid_lo, grid_inv_cell, grid_n, periodic, box_len,
+    h, norm, delta,
+):
+    """delta_s = v~_s - v_s, v~_s = sum_f v_f W_sf / sum_f W_sf (Shepard fluid velocity at s).
+
+    The viscous term sees the solid particle with the extrapolated velocity 2 v_s - v~_s, so the
+    no-slip condition holds on the solid surface (half a spacing outside the first solid layer)
+    instead of a slip length of order h. delta = 0 where no fluid is near.
+
+    Args:
+        s_pos, s_vel: (3, ns) [m], [m/s]; f_pos, f_vel: (3, nf); f_cell_start: fluid cells.
+        delta: (3, ns) output [m/s].
+
+    References:
+        Adami, Hu & Adams (2012), doi:10.1016/j.jcp.2012.05.005, eqs. (22)-(23); Morris, Fox &
+        Zhu (1997), doi:10.1006/jcph.1997.5776 (boundary-particle velocities for no-slip).
+    """
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    for s in prange(s_pos.shape[1]):
+        xs, ys, zs = s_pos[0, s], s_pos[1, s], s_pos[2, s]
+        cx = sph_cpu.cell_coord(xs, grid_lo[0], grid_inv_cell[0], nx)
+        cy = sph_cpu.cell_coord(ys, grid_lo[1], grid_inv_cell[1], ny)
+        cz = sph_cpu.cell_coord(zs, grid_lo[2], grid_inv_cell[2], nz)
+        sw = 0.0
+        svx = 0.0
+        svy = 0.0
+        svz = 0.0
+        for dz in range(-1, 2):
+            kz = sph_cpu.neighbour_cell(cz, dz, nz, periodic[2])
+            if kz < 0 or (nz == 1 and dz != 0):
+                continue
+            for dy in range(-1, 2):
+                ky = sph_cpu.neighbour_cell(cy, dy, ny, periodic[1])
+                if ky < 0:
+                    continue
+                for dx in range(-1, 2):
+                    kx = sph_cpu.neighbour_cell(cx, dx, nx, periodic[0])
+                    if kx < 0:
+                        continue
+                    c = (kz * ny + ky) * nx + kx
+                    for f in range(f_cell_start[c], f_cell_start[c + 1]):
+                        rx = sph_cpu.min_image(xs - f_pos[0, f], box_len[0], periodic[0])
+                        ry = sph_cpu.min_image(ys - f_pos[1, f], box_len[1], periodic[1])
+                        rz = sph_cpu.min_image(zs - f_pos[2, f], box_len[2], periodic[2])
+                        r2 = rx * rx + ry * ry + rz * rz
+                        if r2 >= support2:
+                            continue
+                        w = sph_cpu.kernel_w(np.sqrt(r2), h, norm)
+                        sw += w
+                        svx += w * f_vel[0, f]
+                        svy += w * f_vel[1, f]
+                        svz += w * f_vel[2, f]
+        if sw > 0.0:
+            delta[0, s] = svx / sw - s_vel[0, s]
+            delta[1, s] = svy / sw - s_vel[1, s]
+            delta[2, s] = svz / sw - s_vel[2, s]
+        else:
+            delta[0, s] = 0.0
+            delta[1, s] = 0.0
+            delta[2, s] = 0.0
+
+
+@njit(parallel=True, cache=True)
+def apply_noslip_kick(
+    f_pos, f_vel, f_rho, s_pos, s_rho, s_volume, delta, s_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, mu, dt,
+):
+    """Fluid side of the no-slip viscous term: v_a += dt sum_s m_s K_as (r_as . grad W) delta_s.
+
+    K_as = (mu_a + mu_s) / (rho_a rho_s (r^2 + 0.01 h^2)) (Morris); together with the solid
+    velocity v_s already used by ``sph_core`` it makes the wall velocity 2 v_s - v~_s.
+
+    Args:
+        f_pos, f_vel, f_rho: fluid (3, nf) [m], (3, nf) [m/s] (updated), (nf,) [kg/m^3].
+        s_pos, s_rho, s_volume: solid (3, ns) [m], (ns,) [kg/m^3], (ns,) [m^3].
+        delta: (3, ns) from ``compute_noslip_delta`` [m/s]. mu: [Pa s]; dt: [s].
+    """
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    for a in prange(f_pos.shape[1]):
+        xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
+        rho_a = f_rho[a]
+        cx = sph_cpu.cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
+        cy = sph_cpu.cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
+        cz = sph_cpu.cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        for dz in range(-1, 2):
+            kz = sph_cpu.neighbour_cell(cz, dz, nz, periodic[2])
+            if kz < 0 or (nz == 1 and dz != 0):
+                continue
+            for dy in range(-1, 2):
+                ky = sph_cpu.neighbour_cell(cy, dy, ny, periodic[1])
+                if ky < 0:
+                    continue
+                for dx in range(-1, 2):
+                    kx = sph_cpu.neighbour_cell(cx, dx, nx, periodic[0])
+                    if kx < 0:
+                        continue
+                    c = (kz * ny + ky) * nx + kx
+                    for s in range(s_cell_start[c], s_cell_start[c + 1]):
+                        rx = sph_cpu.min_image(xa - s_pos[0, s], box_len[0], periodic[0])
+                        ry = sph_cpu.min_image(ya - s_pos[1, s], box_len[1], periodic[1])
+                        rz = sph_cpu.min_image(za - s_pos[2, s], box_len[2], periodic[2])
+                        r2 = rx * rx + ry * ry + rz * rz
+                        if r2 >= support2:
+                            continue
+                        fw = sph_cpu.kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
+                        rho_s = s_rho[s]
+                        m_s = rho_s * s_volume[s]
+                        k_as = sph_cpu.morris_viscous_factor(mu, mu, rho_a, rho_s, r2, h)
+                        fv = m_s * k_as * fw * r2
+                        ax += fv * delta[0, s]
+                        ay += fv * delta[1, s]
+                        az += fv * delta[2, s]
+        f_vel[0, a] += ax * dt
+        f_vel[1, a] += ay * dt
+        f_vel[2, a] += az * dt
+
+
+@njit(parallel=True, cache=True)
+def add_noslip_reaction(
+    s_pos, s_rho, s_volume, delta, f_pos, f_rho, f_mass, f_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, mu, force,
+):
+    """Solid side of ``apply_noslip_kick``: force_s -= sum_f m_f m_s K_fs (r_fs . grad W) delta_s.
+
+    Args:
+        force: (3, ns) accumulated force of the fluid on each solid particle [N].
+    """
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    for s in prange(s_pos.shape[1]):
+        xs, ys, zs = s_pos[0, s], s_pos[1, s], s_pos[2, s]
+        rho_s = s_rho[s]
+        m_s = rho_s * s_volume[s]
+        cx = sph_cpu.cell_coord(xs, grid_lo[0], grid_inv_cell[0], nx)
+        cy = sph_cpu.cell_coord(ys, grid_lo[1], grid_inv_cell[1], ny)
+        cz = sph_cpu.cell_coord(zs, grid_lo[2], grid_inv_cell[2], nz)
+        acc = 0.0
+        for dz in range(-1, 2):
+            kz = sph_cpu.neighbour_cell(cz, dz, nz, periodic[2])
+            if kz < 0 or (nz == 1 and dz != 0):
+                continue
+            for dy in range(-1, 2):
+                ky = sph_cpu.neighbour_cell(cy, dy, ny, periodic[1])
+                if ky < 0:
+                    continue
+                for dx in range(-1, 2):
+                    kx = sph_cpu.neighbour_cell(cx, dx, nx, periodic[0])
+                    if kx < 0:
+                        continue
+                    c = (kz * ny + ky) * nx + kx
+                    for f in range(f_cell_start[c], f_cell_start[c + 1]):
+                        rx = sph_cpu.min_image(f_pos[0, f] - xs, box_len[0], periodic[0])
+                        ry = sph_cpu.min_image(f_pos[1, f] - ys, box_len[1], periodic[1])
+                        rz = sph_cpu.min_image(f_pos[2, f] - zs, box_len[2], periodic[2])
+                        r2 = rx * rx + ry * ry + rz * rz
+                        if r2 >= support2:
+                            continue
+                        fw = sph_cpu.kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
+                        k_fs = sph_cpu.morris_viscous_factor(mu, mu, f_rho[f], rho_s, r2, h)
+                        fv = m_s * k_fs * fw * r2
+                        acc += f_mass[f] * fv
+        force[0, s] -= acc * delta[0, s]
+        force[1, s] -= acc * delta[1, s]
+        force[2, s] -= acc * delta[2, s]

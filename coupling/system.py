@@ -1,0 +1,306 @@
+"""``CoupledSystem``: the SPH-DEM coupled step (DESIGN.md section 4) for a pair of systems.
+
+One step of ``CoupledSystem.step``:
+
+1. ``FluidSystem.step``: fluid predictor, velocity correction against the solid particles at
+   (x_s^n, v_s^n), continuity with the solids, and the pair-exact force of the fluid on every solid
+   particle (``FluidSystem.solid_force``: pressure + viscous + velocity-correction reaction).
+2. The solid forces are copied one-to-one onto the DEM spheres of free bodies
+   (``DemSystem.external_force``) and ``DemSystem.advance(dt)`` integrates the bodies with its own
+   sub-steps (force and torque about the centre of mass are formed by ``dem_stage``).
+3. Solid particles take the new kinematics of their body: DEM spheres give x_s and
+   v_s = v_g + omega_g x r_gs; prescribed walls and plates x_s = x_ref + d(t), v_s = v(t);
+   a_s (used by the wall-pressure extrapolation) is (v^{n+1} - v^n)/dt or the prescribed one.
+
+Because the fluid side and the solid side of every pair term are evaluated from the same operands,
+and the DEM applies the external force over exactly the same dt, total momentum of fluid + bodies
+(+ the impulse taken by fixed walls) is conserved to round-off.
+
+The weight alpha(r) of the velocity correction is documented in ``coupling.coupling_math``:
+alpha = 1 inside a solid particle's own volume (r <= dx/2), a C1 smoothstep to 0 at r = dx.
+
+``sph_core`` and ``dem_stage`` do not know each other; this module imports both.
+
+References:
+    Sakaguchi & Nishiura, velocity-correction SPH-DEM interaction (the source talk's method).
+    Adami, Hu & Adams (2012), doi:10.1016/j.jcp.2012.05.005 (pressure of moving solid particles).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from coupling import coupling_math
+from coupling.backends import cpu as backend
+from sph_core.errors import InputError
+from sph_core.system import FluidSystem
+
+MOTIONS = {"fixed": backend.FIXED, "prescribed": backend.PRESCRIBED, "dem": backend.DEM}
+SHAPES = {"box": backend.SHAPE_BOX, "cylinder": backend.SHAPE_CYLINDER,
+          "sphere": backend.SHAPE_SPHERE}
+
+
+@dataclass(frozen=True)
+class BodySpec:
+    """One body (or moving wall) made of solid particles with contiguous persistent ids.
+
+    Attributes:
+        name: label used in probe columns (``<name>_fx`` ...).
+        first_id: persistent id of its first solid particle; its particles carry ids
+            first_id .. first_id + count - 1 and ``tag`` = the body's index.
+        count: number of solid particles.
+        motion: "fixed", "prescribed" (v(t) = velocity + amplitude sin(2 pi t/period)) or "dem".
+        center: (3,) initial reference point (centre of mass for DEM bodies) [m].
+        shape: "box", "cylinder", "sphere" (geometric volume for the leak check) or "" (none).
+        half_size: (3,) half extents of a box; (r, r, half length) of a cylinder (axis z in 3-D,
+            a disc in 2-D); (r, r, r) of a sphere [m].
+        velocity, amplitude: (3,) prescribed mean and oscillating velocity [m/s].
+        period: period of the oscillating part [s] (0 = constant velocity).
+        dem_body: DEM body index (motion "dem"), else -1.
+        dem_first_sphere: DEM sphere of the particle with id ``first_id``; sphere k of the body is
+            the particle with id first_id + k (-1: the first sphere of ``dem_body``).
+    """
+
+    name: str
+    first_id: int
+    count: int
+    motion: str = "fixed"
+    center: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    shape: str = ""
+    half_size: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    amplitude: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    period: float = 0.0
+    dem_body: int = -1
+    dem_first_sphere: int = -1
+
+
+@dataclass
+class _Timers:
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+class CoupledSystem:
+    """A ``FluidSystem`` whose solid particles are driven by bodies (DEM, prescribed or fixed).
+
+    Args:
+        fluid: the fluid system, built with ``solids_move=True`` and ``track_solid_forces=True``.
+        bodies: one ``BodySpec`` per body; solid particles with ``tag`` = -1 are fixed walls.
+        dem: the DEM system of the "dem" bodies (None if there are none). Its gravity must be the
+            fluid's, and every sphere of a coupled body must match its solid particle.
+        wall_no_slip: give the viscous term the extrapolated solid velocity 2 v_s - v~_s
+            (Adami et al. 2012), so no-slip holds on the solid surface; without it the solid
+            particles' own v_s leaves a slip length of order h (12 % too fast a Poiseuille flow
+            at 20 particles across). Applied as a pair-exact viscous kick after the fluid step.
+    """
+
+    def __init__(
+        self, fluid: FluidSystem, bodies: list[BodySpec] | tuple[BodySpec, ...],
+        dem=None, wall_no_slip: bool = True,
+    ) -> None:
+        if not (fluid.solids_move and fluid.track_solid_forces):
+            raise InputError("coupling: the fluid system needs solids_move=True and "
+                             "track_solid_forces=True")
+        self.fluid = fluid
+        self.bodies = tuple(bodies)
+        self.dem = dem
+        s = fluid.solids
+        ns = s.count
+        self.id0 = int(s.ids.min()) if ns else 0
+        if ns and int(s.ids.max()) - self.id0 + 1 != ns:
+            raise InputError("coupling: solid particle ids must be contiguous")
+        local = s.ids - self.id0
+        self.ref_position = np.zeros((3, ns))
+        self.ref_position[:, local] = s.position
+        self.sphere_of = np.full(ns, -1, dtype=np.int64)
+        nb = len(self.bodies)
+        self.body_kind = np.zeros(nb, dtype=np.int64)
+        self.body_first = np.zeros(nb, dtype=np.int64)
+        self.body_count = np.zeros(nb, dtype=np.int64)
+        self.body_shape = np.full(nb, -1, dtype=np.int64)
+        self.body_half = np.zeros((nb, 3))
+        self.body_center = np.zeros((nb, 3))
+        self.body_disp = np.zeros((nb, 3))
+        self.body_vel = np.zeros((nb, 3))
+        self.body_acc = np.zeros((nb, 3))
+        self.body_force = np.zeros((nb, 3))
+        self.body_torque = np.zeros((nb, 3))
+        tag_by_id = np.full(ns, -1, dtype=np.int64)
+        tag_by_id[local] = s.tag
+        if any(b.motion == "dem" for b in self.bodies) and dem is None:
+            raise InputError("coupling: a body with motion 'dem' needs a DEM system")
+        if dem is not None:
+            dem.finalize()
+        for k, b in enumerate(self.bodies):
+            if b.motion not in MOTIONS:
+                raise InputError(f"body '{b.name}': motion must be one of {sorted(MOTIONS)}")
+            lo = b.first_id - self.id0
+            if lo < 0 or lo + b.count > ns or np.any(tag_by_id[lo:lo + b.count] != k):
+                raise InputError(f"body '{b.name}': solid ids {b.first_id}..+{b.count} do not "
+                                 f"carry tag {k}")
+            self.body_kind[k] = MOTIONS[b.motion]
+            self.body_first[k] = lo
+            self.body_count[k] = b.count
+            self.body_center[k] = b.center
+            if b.shape:
+                self.body_shape[k] = SHAPES[b.shape]
+                self.body_half[k] = b.half_size
+            if b.motion == "dem":
+                first = b.dem_first_sphere
+                if first < 0:  # default: the body's spheres in id order
+                    first = int(np.flatnonzero(dem.body_id == b.dem_body)[0])
+                sph = first + np.arange(b.count)
+                if np.any(dem.body_id[sph] != b.dem_body):
+                    raise InputError(f"body '{b.name}': DEM spheres do not belong to body "
+                                     f"{b.dem_body}")
+                self.sphere_of[lo:lo + b.count] = sph
+        self.wall_no_slip = bool(wall_no_slip) and fluid.params.viscosity > 0
+        self._noslip_delta = np.zeros((3, ns))
+        self.time = fluid.time
+        self._q0 = None if dem is None else dem.body_quaternion.copy()
+        self._force_by_id = np.zeros((3, ns))
+        self._position_by_id = np.zeros((3, ns))
+        self._prescribe(self.time)
+        self._update_kinematics(0.0)
+
+    # ---- kinematics ----------------------------------------------------------------------------
+    def _prescribe(self, t: float) -> None:
+        for k, b in enumerate(self.bodies):
+            if b.motion != "prescribed":
+                continue
+            for a in range(3):
+                self.body_vel[k, a] = coupling_math.prescribed_velocity(
+                    b.velocity[a], b.amplitude[a], b.period, t)
+                self.body_disp[k, a] = coupling_math.prescribed_displacement(
+                    b.velocity[a], b.amplitude[a], b.period, t)
+                self.body_acc[k, a] = coupling_math.prescribed_acceleration(
+                    b.amplitude[a], b.period, t)
+
+    def _update_kinematics(self, inv_dt: float) -> None:
+        s = self.fluid.solids
+        g = self.fluid.grid
+        dem_pos = self.dem.position if self.dem is not None else np.zeros((1, 3))
+        dem_vel = self.dem.velocity if self.dem is not None else np.zeros((1, 3))
+        backend.update_solid_kinematics(
+            s.ids, s.tag, self.id0, self.ref_position, self.sphere_of, self.body_kind,
+            self.body_disp, self.body_vel, self.body_acc, dem_pos, dem_vel, inv_dt, g.lower,
+            g.box_len, g.periodic, s.position, s.velocity, s.acceleration,
+        )
+
+    # ---- the coupled step ----------------------------------------------------------------------
+    def step(self, dt_max: float | None = None) -> float:
+        """One coupled step; returns dt [s]."""
+        f = self.fluid
+        dt = f.step(dt_max)
+        t = f.timer
+        t.start("coupling")
+        s = f.solids
+        if self.wall_no_slip:
+            self._noslip_kick(dt)
+        self._reduce_loads()
+        if self.dem is not None:
+            backend.scatter_external_force(s.ids, s.tag, self.id0, self.sphere_of, self.body_kind,
+                                           f.solid_force, self.dem.external_force)
+            t.start("dem")
+            self.dem.advance(dt)
+            t.start("coupling")
+        self._prescribe(f.time)
+        self._update_kinematics(1.0 / dt)
+        t.stop()
+        self.time = f.time
+        return dt
+
+    def _noslip_kick(self, dt: float) -> None:
+        f = self.fluid
+        p = f.params
+        f.sort()  # cells are stale after the drift; solids have not moved, so their order stays
+        fl, s = f.fluid, f.solids
+        grid = f.grid.args()
+        backend.compute_noslip_delta(
+            s.position, s.velocity, fl.position, fl.velocity, f.fluid_cells.cell_start, *grid,
+            p.h, f.norm, self._noslip_delta,
+        )
+        backend.add_noslip_reaction(
+            s.position, s.density, s.volume, self._noslip_delta, fl.position, fl.density,
+            fl.mass, f.fluid_cells.cell_start, *grid, p.h, f.norm, p.viscosity, f.solid_force,
+        )
+        backend.apply_noslip_kick(
+            fl.position, fl.velocity, fl.density, s.position, s.density, s.volume,
+            self._noslip_delta, f.solid_cells.cell_start, *grid, p.h, f.norm, p.viscosity, dt,
+        )
+
+    def _reduce_loads(self) -> None:
+        f = self.fluid
+        s = f.solids
+        g = f.grid
+        backend.scatter_by_id(s.ids, self.id0, f.solid_force, self._force_by_id)
+        backend.scatter_by_id(s.ids, self.id0, s.position, self._position_by_id)
+        backend.reduce_body_loads(
+            self.body_first, self.body_count, self._force_by_id, self._position_by_id,
+            self.body_centers(), g.box_len, g.periodic, self.body_force, self.body_torque,
+        )
+
+    # ---- outputs -------------------------------------------------------------------------------
+    def body_centers(self) -> np.ndarray:
+        """(nb, 3) current reference point of every body [m] (DEM: centre of mass)."""
+        c = self.body_center + self.body_disp
+        if self.dem is not None:
+            for k, b in enumerate(self.bodies):
+                if b.motion == "dem":
+                    c[k] = self.dem.body_position[b.dem_body]
+        return c
+
+    def body_rotations(self) -> np.ndarray:
+        """(nb, 3, 3) rotation of every body since t = 0 (body -> space)."""
+        r = np.tile(np.eye(3), (len(self.bodies), 1, 1))
+        if self.dem is not None:
+            from dem_stage.system import quaternion_to_matrix
+
+            for k, b in enumerate(self.bodies):
+                if b.motion == "dem" and self.dem.body_rigid[b.dem_body]:
+                    now = quaternion_to_matrix(self.dem.body_quaternion[b.dem_body])
+                    start = quaternion_to_matrix(self._q0[b.dem_body])
+                    r[k] = now @ start.T
+        return r
+
+    def body_velocities(self) -> np.ndarray:
+        """(nb, 3) velocity of every body's reference point [m/s]."""
+        v = self.body_vel.copy()
+        if self.dem is not None:
+            for k, b in enumerate(self.bodies):
+                if b.motion == "dem":
+                    v[k] = self.dem.body_velocity[b.dem_body]
+        return v
+
+    def wall_force(self) -> np.ndarray:
+        """(3,) force of the fluid on all fixed wall particles (tag -1) in the last step [N]."""
+        s = self.fluid.solids
+        return self.fluid.solid_force[:, s.tag < 0].sum(axis=1)
+
+    def total_momentum(self) -> np.ndarray:
+        """(3,) momentum of the fluid and of the free DEM bodies [kg m/s]."""
+        p = self.fluid.total_momentum()
+        if self.dem is not None:
+            p = p + self.dem.linear_momentum()
+        return p
+
+    def leaks(self) -> np.ndarray:
+        """(nb,) number of fluid particles whose centre is inside each body's volume."""
+        nb = len(self.bodies)
+        shaped = np.flatnonzero(self.body_shape >= 0)
+        out = np.zeros(nb, dtype=np.int64)
+        if shaped.size == 0:
+            return out
+        f = self.fluid
+        inside = np.empty(f.fluid.count, dtype=np.int64)
+        backend.count_inside_bodies(
+            f.fluid.position, self.body_shape[shaped],
+            np.ascontiguousarray(self.body_centers()[shaped]),
+            np.ascontiguousarray(self.body_rotations()[shaped]), self.body_half[shaped],
+            f.grid.box_len, f.grid.periodic, inside,
+        )
+        counts = np.bincount(inside[inside >= 0], minlength=shaped.size)
+        out[shaped] = counts
+        return out
