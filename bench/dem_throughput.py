@@ -2,7 +2,8 @@
 
 Cases (issue 3):
 - settling pile: ~1e5 Hertz spheres with friction on a jittered simple-cubic grid (initially
-  touching, so every sphere has contacts from the first step) falling onto a plane in a box of walls;
+  touching, so every sphere has contacts from the first step) falling onto a plane in a box of
+  walls;
 - QDEM body: ~1e5-particle FCC block resting under gravity on a plane (StVK quadruples, KV damping).
 
 Prints machine, threads, counts, steps, wall time per phase, contacts/s (sphere-side contact
@@ -53,10 +54,13 @@ def build_qdem(n_target: int) -> DemSystem:
     k = 2 * round(((2 * n_target) ** (1 / 3) - 1) / 2)
     step = 0.01
     radius = step * math.sqrt(2) / 2
-    lattice = box_lattice([0, 0, radius], [k * step, k * step, radius + k * step], step * math.sqrt(2))
-    system = DemSystem(ContactModel(law="hertz", restitution=0.5, friction=0.5, reference_speed=0.5))
+    lattice = box_lattice([0, 0, radius], [k * step, k * step, radius + k * step],
+        step * math.sqrt(2))
+    system = DemSystem(ContactModel(law="hertz", restitution=0.5, friction=0.5,
+        reference_speed=0.5))
     system.add_plane([0, 0, 0], [0, 0, 1])
-    system.add_qdem_body(lattice, density=2400.0, youngs_modulus=3e8, poisson_ratio=0.2, damping_time=1e-5)
+    system.add_qdem_body(lattice, density=2400.0, youngs_modulus=3e8, poisson_ratio=0.2,
+        damping_time=1e-5)
     system.finalize()
     return system
 
@@ -77,7 +81,8 @@ def run(system: DemSystem, steps: int, threads: int) -> dict:
         "wall_s": wall,
         "contacts_s": system.timers.get("contacts", 0.0),
         "quadruples_s": system.timers.get("quadruples", 0.0),
-        "contacts_per_s": system.counters.get("contacts", 0) / max(system.timers.get("contacts", 0.0), 1e-30),
+        "contacts_per_s": system.counters.get("contacts", 0)
+        / max(system.timers.get("contacts", 0.0), 1e-30),
         "quadruples_per_s": system.counters.get("quadruples", 0)
         / max(system.timers.get("quadruples", 0.0), 1e-30),
         "mean_contacts": system.counters.get("contacts", 0) / steps,
@@ -92,15 +97,22 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--device", default="cpu", choices=["cpu"])
     args = parser.parse_args()
-    print(f"machine: {platform.node()} {platform.machine()} {os.cpu_count()} cores, numba {numba.__version__}, "
+    print(
+        f"machine: {platform.node()} {platform.machine()} {os.cpu_count()} cores, numba "
+        f"{numba.__version__}, "
+    
           f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY')}")
     t0 = time.perf_counter()
     pile = build_pile(args.spheres)
-    print(f"pile: {pile.n_spheres} spheres, setup {time.perf_counter() - t0:.1f} s, dt {pile.stable_dt():.3e} s")
+    print(
+        f"pile: {pile.n_spheres} spheres, setup {time.perf_counter() - t0:.1f} s, dt "
+        f"{pile.stable_dt():.3e} s"
+    )
     for threads in (1, 2):
         r = run(pile, args.steps, threads)
         print(
-            f"  pile threads={threads} steps={r['steps']} wall={r['wall_s']:.2f} s contact phase={r['contacts_s']:.2f} s "
+            f"  pile threads={threads} steps={r['steps']} wall={r['wall_s']:.2f} s contact "
+            f"phase={r['contacts_s']:.2f} s "
             f"contacts/step={r['mean_contacts']:.0f} contacts/s={r['contacts_per_s']:.3e} "
             f"sphere-steps/s={r['sphere_steps_per_s']:.3e}"
         )
@@ -115,7 +127,8 @@ def main() -> None:
     for threads in (1, 2):
         r = run(body, args.steps, threads)
         print(
-            f"  qdem threads={threads} steps={r['steps']} wall={r['wall_s']:.2f} s quadruple phase={r['quadruples_s']:.2f} s "
+            f"  qdem threads={threads} steps={r['steps']} wall={r['wall_s']:.2f} s quadruple "
+            f"phase={r['quadruples_s']:.2f} s "
             f"quadruples/s={r['quadruples_per_s']:.3e} contact phase={r['contacts_s']:.2f} s "
             f"particle-steps/s={r['sphere_steps_per_s']:.3e}"
         )

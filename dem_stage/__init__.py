@@ -1,7 +1,8 @@
 """DEM stage: rigid macro-particle clumps, QDEM elastic bodies on an FCC lattice, contact, fracture.
 
-Public API: ``DemSystem``, ``ContactModel``, ``FailureCriterion``, ``Fragment``, the lattice builders
-(``box_lattice``, ``cylinder_lattice``, ``mesh_lattice``) and ``InputError``. Imports no other stage.
+Public API: ``DemSystem``, ``ContactModel``, ``FailureCriterion``, ``Fragment``, the lattice
+builders (``box_lattice``, ``cylinder_lattice``, ``mesh_lattice``) and ``InputError``. Imports no
+other stage.
 """
 
 from .errors import InputError

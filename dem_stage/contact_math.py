@@ -1,10 +1,11 @@
-"""Sphere contact laws: linear spring-dashpot, Hertz (Tsuji damping), Mindlin/Coulomb tangential spring.
+"""Sphere contact laws: linear spring-dashpot, Hertz-Tsuji, Mindlin/Coulomb tangential spring.
 
 Plain scalar functions in SI units; the CPU backend lifts them with ``numba.njit(inline="always")``.
-Sign conventions: the overlap ``delta = r_i + r_j - |x_j - x_i| > 0`` in contact, ``delta_dot`` its rate
-(> 0 while approaching), the normal force magnitude ``f_n`` is repulsive when positive. The dashpot force
-is not clipped at the end of the contact (the contact ends when the overlap, not the force, returns to
-zero), which is the convention under which the restitution relations below are exact.
+Sign conventions: the overlap ``delta = r_i + r_j - |x_j - x_i| > 0`` in contact, ``delta_dot`` its
+rate (> 0 while approaching), the normal force magnitude ``f_n`` is repulsive when positive. The
+dashpot force is not clipped at the end of the contact (the contact ends when the overlap, not the
+force, returns to zero), which is the convention under which the restitution relations below are
+exact.
 
 References:
     Cundall, P. A., Strack, O. D. L. (1979). A discrete numerical model for granular assemblies.
@@ -12,9 +13,9 @@ References:
     Tsuji, Y., Tanaka, T., Ishida, T. (1992). Lagrangian numerical simulation of plug flow of
     cohesionless particles in a horizontal pipe. Powder Technol. 71, 239-250,
     doi:10.1016/0032-5910(92)88030-L.
-    Thornton, C., Cummins, S. J., Cleary, P. W. (2013). An investigation of the comparative behaviour of
-    alternative contact force models during inelastic collisions. Powder Technol. 233, 30-46,
-    doi:10.1016/j.powtec.2012.08.012.
+    Thornton, C., Cummins, S. J., Cleary, P. W. (2013). An investigation of the comparative
+    behaviour of alternative contact force models during inelastic collisions. Powder Technol. 233,
+    30-46, doi:10.1016/j.powtec.2012.08.012.
     Mindlin, R. D. (1949). Compliance of elastic bodies in contact. J. Appl. Mech. 16, 259-268.
 """
 
@@ -47,8 +48,9 @@ def linear_damping_ratio(restitution: float) -> float:
 def _tsuji_rebound(alpha: float, step: float = 1e-3) -> float:
     """Rebound/impact speed ratio of the non-dimensional Hertz-Tsuji collision.
 
-    ``x'' = -x^(3/2) - alpha x^(1/4) x'``, ``x(0) = 0``, ``x'(0) = 1`` (overlap scaled so that both the
-    mass and the Hertz stiffness are one); returns ``-x'`` when x returns to zero. Classical RK4.
+    ``x'' = -x^(3/2) - alpha x^(1/4) x'``, ``x(0) = 0``, ``x'(0) = 1`` (overlap scaled so that both
+    the mass and the Hertz stiffness are one); returns ``-x'`` when x returns to zero. Classical
+    RK4.
     """
 
     def acc(x: float, v: float) -> float:
@@ -77,10 +79,10 @@ def _tsuji_rebound(alpha: float, step: float = 1e-3) -> float:
 def tsuji_alpha(restitution: float) -> float:
     """Damping constant alpha of the Hertz-Tsuji law for a restitution coefficient e.
 
-    Tsuji et al. (1992) write the normal force ``k delta^(3/2) + alpha sqrt(m* k) delta^(1/4) delta_dot``
-    and show that e then depends on alpha only (not on the impact speed); they obtain alpha(e) by
-    integrating the non-dimensional collision equation. We do the same (RK4, step 1e-3, Illinois
-    root finding) instead of reading their plotted curve, so the relation holds to ~1e-6.
+    Tsuji et al. (1992) write the normal force ``k delta^(3/2) + alpha sqrt(m* k) delta^(1/4)
+    delta_dot`` and show that e then depends on alpha only (not on the impact speed); they obtain
+    alpha(e) by integrating the non-dimensional collision equation. We do the same (RK4, step 1e-3,
+    Illinois root finding) instead of reading their plotted curve, so the relation holds to ~1e-6.
 
     Args:
         restitution: e, 0 < e <= 1 [-].
@@ -146,7 +148,8 @@ def normal_force(
         damping: zeta (linear) or alpha (hertz) [-].
     """
     if law == LINEAR:
-        return linear_stiffness * delta + 2.0 * damping * math.sqrt(m_star * linear_stiffness) * delta_dot
+        dashpot = 2.0 * damping * math.sqrt(m_star * linear_stiffness)
+        return linear_stiffness * delta + dashpot * delta_dot
     k_h = 4.0 / 3.0 * e_star * math.sqrt(r_star)
     root = math.sqrt(delta)
     return k_h * delta * root + damping * math.sqrt(m_star * k_h) * math.sqrt(root) * delta_dot
@@ -173,8 +176,8 @@ def tangential_stiffness(
 def tangential_damping(law: int, delta: float, k_t: float, m_star: float, damping: float) -> float:
     """Tangential dashpot [N s/m]: ``2 zeta sqrt(m* k_t)`` (linear), ``alpha sqrt(m* k_t)`` (hertz).
 
-    For the Hertz-Mindlin law ``k_t`` already carries the ``delta^(1/2)`` factor, so the dashpot scales
-    with ``delta^(1/4)`` as in Tsuji et al. (1992).
+    For the Hertz-Mindlin law ``k_t`` already carries the ``delta^(1/2)`` factor, so the dashpot
+    scales with ``delta^(1/4)`` as in Tsuji et al. (1992).
     """
     if law == LINEAR:
         return 2.0 * damping * math.sqrt(m_star * k_t)

@@ -1,12 +1,12 @@
 """Failure criterion of a quadruple (tetrahedron): principal stresses and the failure index.
 
-Stresses are tension-positive; principal stresses are ordered ``sigma1 >= sigma2 >= sigma3``. The FEM
-stage evaluates the identical formulas (independently written), so a cell and a quadruple carrying the
-same stress get the same index:
+Stresses are tension-positive; principal stresses are ordered ``sigma1 >= sigma2 >= sigma3``. The
+FEM stage evaluates the identical formulas (independently written), so a cell and a quadruple
+carrying the same stress get the same index:
 
 - ``rankine``: ``max(sigma1, 0) / f_t``
-- ``mohr_coulomb``: ``max(sigma1/f_t - sigma3/f_c, sigma1/f_t)`` (Mohr-Coulomb in the f_t/f_c form with a
-  tension cut-off)
+- ``mohr_coulomb``: ``max(sigma1/f_t - sigma3/f_c, sigma1/f_t)`` (Mohr-Coulomb in the f_t/f_c
+  form with a tension cut-off)
 
 An index >= 1 means failed. Plain scalar functions (no numba here); the CPU backend wraps them with
 ``numba.njit(inline="always")``.

@@ -1,14 +1,14 @@
-"""FCC lattices for QDEM bodies: fill a box, a cylinder or a closed surface mesh; tessellate into quadruples.
+"""FCC lattices for QDEM bodies: fill a box, cylinder or closed surface mesh; tessellate them.
 
-The FCC lattice of nearest-neighbour spacing d is the set of points ``s (i, j, k)`` with ``i + j + k``
-even on a cubic grid of step ``s = d / sqrt(2)``. Space is tiled exactly by (a) the regular tetrahedron
-of the four even corners of every small cube of side s (volume s^3/3) and (b) the octahedra centred on
-the odd grid points (vertices at +-s along the axes, volume 4 s^3/3), each split into four tetrahedra
-along its z diagonal. Every tetrahedron spans exactly one grid slab in x, y (and the octahedral ones two
-in z), so the tessellation is conforming. A tetrahedron is kept when all four of its vertices lie inside
-the solid (the octahedron diagonal is chosen so that flat faces are tiled exactly); particles in no
-kept tetrahedron are dropped. Surface particles are the vertices of faces
-that belong to exactly one kept tetrahedron.
+The FCC lattice of nearest-neighbour spacing d is the set of points ``s (i, j, k)`` with ``i + j +
+k`` even on a cubic grid of step ``s = d / sqrt(2)``. Space is tiled exactly by (a) the regular
+tetrahedron of the four even corners of every small cube of side s (volume s^3/3) and (b) the
+octahedra centred on the odd grid points (vertices at +-s along the axes, volume 4 s^3/3), each
+split into four tetrahedra along its z diagonal. Every tetrahedron spans exactly one grid slab in x,
+y (and the octahedral ones two in z), so the tessellation is conforming. A tetrahedron is kept when
+all four of its vertices lie inside the solid (the octahedron diagonal is chosen so that flat faces
+are tiled exactly); particles in no kept tetrahedron are dropped. Surface particles are the vertices
+of faces that belong to exactly one kept tetrahedron.
 
 References:
     Nishiura, D., Sakaguchi, H., Aikawa, A. (2017). Materials 10(6), 615, doi:10.3390/ma10060615
@@ -48,8 +48,11 @@ class Lattice:
 def _grid_points(lo: np.ndarray, hi: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
     counts = np.floor((hi - lo) / step + 1e-9).astype(np.int64) + 1
     if np.any(counts <= 0) or np.prod(counts) > 5e8:
-        raise InputError(f"lattice: bounding box {lo}..{hi} with step {step} m is empty or too large")
-    idx = np.stack(np.meshgrid(*(np.arange(c) for c in counts), indexing="ij"), axis=-1).reshape(-1, 3)
+        raise InputError(
+            f"lattice: bounding box {lo}..{hi} with step {step} m is empty or too large"
+        )
+    axes = [np.arange(c) for c in counts]
+    idx = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     idx = idx[(idx.sum(axis=1) % 2) == 0]
     return idx, counts
 
@@ -69,7 +72,8 @@ def tessellate(
     """
     lookup = np.full(tuple(int(c) + 2 for c in counts), -1, dtype=np.int64)
     # Offset by one so that neighbours at -1 read the padding row.
-    lookup[grid_index[:, 0] + 1, grid_index[:, 1] + 1, grid_index[:, 2] + 1] = np.arange(len(grid_index))
+    shifted = grid_index + 1
+    lookup[shifted[:, 0], shifted[:, 1], shifted[:, 2]] = np.arange(len(grid_index))
 
     def at(points: np.ndarray) -> np.ndarray:
         out = np.full(len(points), -1, dtype=np.int64)
@@ -137,7 +141,8 @@ def surface_particles(n: int, tets: np.ndarray) -> np.ndarray:
     Returns:
         bool mask, shape (n,).
     """
-    faces = np.concatenate([tets[:, [1, 2, 3]], tets[:, [0, 2, 3]], tets[:, [0, 1, 3]], tets[:, [0, 1, 2]]])
+    faces = np.concatenate([tets[:, [1, 2, 3]], tets[:, [0, 2, 3]], tets[:, [0, 1, 3]],
+                            tets[:, [0, 1, 2]]])
     faces = np.sort(faces, axis=1)
     uniq, counts = np.unique(faces, axis=0, return_counts=True)
     mask = np.zeros(n, dtype=bool)
@@ -173,11 +178,14 @@ def fcc_lattice(
     keep = np.asarray(inside(pos), dtype=bool)
     grid, pos = grid[keep], pos[keep]
     if len(grid) == 0:
-        raise InputError(f"{name}: the lattice is empty (no FCC point of spacing {spacing} m inside)")
+        raise InputError(
+            f"{name}: the lattice is empty (no FCC point of spacing {spacing} m inside)"
+        )
     tets, used = tessellate(grid, counts)
     if len(tets) == 0:
         raise InputError(
-            f"{name}: the lattice is empty (spacing {spacing} m too coarse for the shape, no quadruple)"
+            f"{name}: the lattice is empty (spacing {spacing} m too coarse for the shape, no "
+            "quadruple)"
         )
     new_index = np.cumsum(used) - 1
     pos = pos[used]
@@ -190,7 +198,9 @@ def box_lattice(lower, upper, spacing: float, name: str = "box") -> Lattice:
     lo = np.asarray(lower, dtype=np.float64)
     hi = np.asarray(upper, dtype=np.float64)
     if lo.shape != (3,) or hi.shape != (3,) or np.any(hi <= lo):
-        raise InputError(f"{name}: box corners must be 3-vectors with upper > lower, got {lower}, {upper}")
+        raise InputError(
+            f"{name}: box corners must be 3-vectors with upper > lower, got {lower}, {upper}"
+        )
     tol = 1e-9 * spacing
 
     def inside(p: np.ndarray) -> np.ndarray:
@@ -215,7 +225,10 @@ def cylinder_lattice(
     c = np.asarray(base_center, dtype=np.float64)
     a = np.asarray(axis, dtype=np.float64)
     if not (radius > 0 and height > 0) or np.linalg.norm(a) == 0:
-        raise InputError(f"{name}: cylinder needs radius > 0, height > 0, axis != 0; got {radius}, {height}, {axis}")
+        raise InputError(
+            f"{name}: cylinder needs radius > 0, height > 0, axis != 0; got {radius}, {height}, "
+            f"{axis}"
+        )
     a = a / np.linalg.norm(a)
     tol = 1e-9 * spacing
 
@@ -230,11 +243,13 @@ def cylinder_lattice(
     return fcc_lattice(inside, ends.min(axis=0) - pad, ends.max(axis=0) + pad, spacing, name)
 
 
-def points_inside_mesh(points: np.ndarray, vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+def points_inside_mesh(
+    points: np.ndarray, vertices: np.ndarray, triangles: np.ndarray
+) -> np.ndarray:
     """Inside test for a closed triangulated surface by the parity of ray crossings.
 
-    The ray from each point goes in a fixed generic direction (not along an axis), so that rays through
-    lattice points do not hit mesh edges or vertices of axis-aligned meshes.
+    The ray from each point goes in a fixed generic direction (not along an axis), so that rays
+    through lattice points do not hit mesh edges or vertices of axis-aligned meshes.
 
     Args:
         points: query points, shape (k, 3) [m].
@@ -293,7 +308,8 @@ def mesh_lattice(mesh, spacing: float, name: str = "mesh") -> Lattice:
         if not tets:
             raise InputError(f"{name}: surface mesh has no triangle or tetra cells")
         t = np.concatenate(tets).astype(np.int64)
-        faces = np.sort(np.concatenate([t[:, [1, 2, 3]], t[:, [0, 2, 3]], t[:, [0, 1, 3]], t[:, [0, 1, 2]]]), axis=1)
+        faces = np.concatenate([t[:, [1, 2, 3]], t[:, [0, 2, 3]], t[:, [0, 1, 3]], t[:, [0, 1, 2]]])
+        faces = np.sort(faces, axis=1)
         uniq, counts = np.unique(faces, axis=0, return_counts=True)
         triangles = uniq[counts == 1]
     lo = vertices.min(axis=0)
@@ -352,5 +368,6 @@ def traction_forces(lattice: Lattice, select, traction) -> np.ndarray:
     faces, x = faces[chosen], x[chosen]
     area = 0.5 * np.linalg.norm(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]), axis=1)
     out = np.zeros((len(lattice.positions), 3))
-    np.add.at(out, faces.ravel(), np.repeat(area / 3.0, 3)[:, None] * np.asarray(traction, dtype=np.float64))
+    share = np.repeat(area / 3.0, 3)[:, None] * np.asarray(traction, dtype=np.float64)
+    np.add.at(out, faces.ravel(), share)
     return out

@@ -2,18 +2,19 @@
 
 A quadruple of lattice particles is a linear tetrahedron with E and nu as direct inputs (Nishiura,
 Sakaguchi & Aikawa 2017). We use the finite-strain St. Venant-Kirchhoff form: Green-Lagrange strain
-``E = (F^T F - I)/2``, second Piola-Kirchhoff stress ``S = lambda tr(E) I + 2 mu E`` plus a Kelvin-Voigt
-term ``tau (lambda tr(Edot) I + 2 mu Edot)``. Both E and Edot vanish exactly for any rigid motion (F = R,
-Fdot = W R with W skew), so a rotated body carries no stress; for small strains it is linear isotropic
-elasticity. Nodal forces ``f_k = -V0 P D_m^-T e_k`` (P = F S) are the exact gradient of the element
-energy, sum to zero, and give the patch test: a homogeneous stress is represented exactly.
+``E = (F^T F - I)/2``, second Piola-Kirchhoff stress ``S = lambda tr(E) I + 2 mu E`` plus a
+Kelvin-Voigt term ``tau (lambda tr(Edot) I + 2 mu Edot)``. Both E and Edot vanish exactly for any
+rigid motion (F = R, Fdot = W R with W skew), so a rotated body carries no stress; for small strains
+it is linear isotropic elasticity. Nodal forces ``f_k = -V0 P D_m^-T e_k`` (P = F S) are the exact
+gradient of the element energy, sum to zero, and give the patch test: a homogeneous stress is
+represented exactly.
 
 References:
-    Nishiura, D., Sakaguchi, H., Aikawa, A. (2017). Development of viscoelastic multi-body simulation
-    and impact response analysis of a ballasted railway track under cyclic loading. Materials 10(6),
-    615, doi:10.3390/ma10060615.
-    Bonet, J., Wood, R. D. (2008). Nonlinear Continuum Mechanics for Finite Element Analysis, 2nd ed.,
-    Cambridge University Press, doi:10.1017/CBO9780511755446 (ch. 6, St. Venant-Kirchhoff).
+    Nishiura, D., Sakaguchi, H., Aikawa, A. (2017). Development of viscoelastic multi-body
+    simulation and impact response analysis of a ballasted railway track under cyclic loading.
+    Materials 10(6), 615, doi:10.3390/ma10060615.
+    Bonet, J., Wood, R. D. (2008). Nonlinear Continuum Mechanics for Finite Element Analysis, 2nd
+    ed., Cambridge University Press, doi:10.1017/CBO9780511755446 (ch. 6, St. Venant-Kirchhoff).
 """
 
 from __future__ import annotations
@@ -35,12 +36,15 @@ def tetra_forces(x, v, nodes, dm_inv, volume, lam, mu, tau, force, stress):
         x: particle positions, shape (n, 3) [m] (only the rows ``nodes`` are read).
         v: particle velocities, shape (n, 3) [m/s].
         nodes: particle indices of the quadruple, shape (4,).
-        dm_inv: inverse of the rest edge matrix ``[X1-X0, X2-X0, X3-X0]`` (columns), shape (3, 3) [1/m].
+        dm_inv: inverse of the rest edge matrix ``[X1-X0, X2-X0, X3-X0]`` (columns), shape (3, 3)
+            [1/m].
         volume: rest volume V0 [m^3].
         lam, mu: Lame constants [Pa].
-        tau: Kelvin-Voigt retardation time [s] (viscous stress = tau * elastic law of the strain rate).
+        tau: Kelvin-Voigt retardation time [s] (viscous stress = tau * elastic law of the strain
+            rate).
         force: output nodal forces, shape (4, 3) [N].
-        stress: output Cauchy stress ``(xx, yy, zz, xy, yz, xz)``, shape (6,) [Pa], tension positive.
+        stress: output Cauchy stress ``(xx, yy, zz, xy, yz, xz)``, shape (6,) [Pa], tension
+            positive.
     """
     n0 = nodes[0]
     n1 = nodes[1]

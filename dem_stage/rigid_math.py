@@ -1,11 +1,11 @@
 """Rigid-body rotation: unit quaternions and the NO_SQUISH free-rotor splitting.
 
 Quaternions are ``(q0, q1, q2, q3)`` with q0 the scalar part; ``q`` maps body-frame (principal-axis)
-vectors to the space frame, ``v_space = q v_body q*``. The rotational state is the conjugate quaternion
-momentum ``p = 2 S(q) (0, L_body)``; a free step is the symmetric splitting
-``R3(h/2) R2(h/2) R1(h) R2(h/2) R3(h/2)`` where each ``Rk`` is the exact flow of the free rotor about
-principal axis k. Every sub-flow is exact, so the scheme is symplectic, time-reversible, keeps |q| = 1
-up to round-off, and conserves the space-frame angular momentum.
+vectors to the space frame, ``v_space = q v_body q*``. The rotational state is the conjugate
+quaternion momentum ``p = 2 S(q) (0, L_body)``; a free step is the symmetric splitting ``R3(h/2)
+R2(h/2) R1(h) R2(h/2) R3(h/2)`` where each ``Rk`` is the exact flow of the free rotor about
+principal axis k. Every sub-flow is exact, so the scheme is symplectic, time-reversible, keeps |q| =
+1 up to round-off, and conserves the space-frame angular momentum.
 
 References:
     Miller, T. F., Eleftheriou, M., Pattnaik, P., Ndirango, A., Newns, D., Martyna, G. J. (2002).

@@ -1,11 +1,11 @@
 """``DemSystem``: the DEM stage orchestrator (rigid clumps, QDEM elastic bodies, walls, fracture).
 
-Build a system with ``add_sphere`` / ``add_clump`` / ``add_qdem_body`` / ``add_plane``; the first call
-to ``advance`` (or ``finalize``) validates everything once, allocates the structure-of-arrays state and
-then only launches kernels of ``backends.cpu``. Time integration is velocity Verlet (kick-drift-kick)
-for translation and the NO_SQUISH splitting for rotation (Miller et al. 2002,
-doi:10.1063/1.1473654); ``advance(dt_outer)`` takes as many equal sub-steps of at most ``stable_dt()``
-as needed (DEM is stiffer than the fluid it is coupled to).
+Build a system with ``add_sphere`` / ``add_clump`` / ``add_qdem_body`` / ``add_plane``; the first
+call to ``advance`` (or ``finalize``) validates everything once, allocates the structure-of-arrays
+state and then only launches kernels of ``backends.cpu``. Time integration is velocity Verlet
+(kick-drift-kick) for translation and the NO_SQUISH splitting for rotation (Miller et al. 2002,
+doi:10.1063/1.1473654); ``advance(dt_outer)`` takes as many equal sub-steps of at most
+``stable_dt()`` as needed (DEM is stiffer than the fluid it is coupled to).
 
 Interfaces used by the coupling (all SI, positions always 3-D):
     position, velocity, radius, mass, body_id: per sphere (n, 3) / (n,); for clump spheres
@@ -44,7 +44,8 @@ class ContactModel:
         normal_stiffness: k_n of the linear law [N/m] (ignored by hertz).
         tangential_stiffness_ratio: k_t/k_n of the linear law [-] (2/7 gives equal normal and
             tangential frequencies for a rolling sphere).
-        reference_speed: largest expected impact speed, sets the Hertz stiffness in ``stable_dt`` [m/s].
+        reference_speed: largest expected impact speed, sets the Hertz stiffness in ``stable_dt``
+            [m/s].
         history_capacity: initial contacts per sphere; grows automatically.
     """
 
@@ -238,7 +239,8 @@ class DemSystem:
             _positive(c.normal_stiffness, "contact.normal_stiffness (linear law)")
         if not (c.tangential_stiffness_ratio >= 0.0):
             raise InputError(
-                f"contact.tangential_stiffness_ratio must be >= 0, got {c.tangential_stiffness_ratio!r}"
+                "contact.tangential_stiffness_ratio must be >= 0, got "
+                f"{c.tangential_stiffness_ratio!r}"
             )
         _positive(c.reference_speed, "contact.reference_speed")
 
@@ -289,17 +291,18 @@ class DemSystem:
     ) -> int:
         """Add a rigid macro-particle body (clump) of spheres.
 
-        Mass and inertia are computed from the spheres (overlapping parts are counted once per sphere)
-        unless given: ``mass`` with ``density=None`` scales the sphere-based values; ``inertia``
-        (3, 3) [kg m^2] about ``center_of_mass`` in the space frame (e.g. from the body's true volume)
-        replaces them.
+        Mass and inertia are computed from the spheres (overlapping parts are counted once per
+        sphere) unless given: ``mass`` with ``density=None`` scales the sphere-based values;
+        ``inertia`` (3, 3) [kg m^2] about ``center_of_mass`` in the space frame (e.g. from the
+        body's true volume) replaces them.
 
         Args:
             centers: sphere centres, shape (k, 3) [m]; radii: shape (k,) [m].
             density: [kg/m^3]; mass: [kg] (one of the two).
             inertia: optional inertia tensor about the centre of mass, shape (3, 3) [kg m^2].
             center_of_mass: optional, shape (3,) [m] (default: from the spheres).
-            velocity: of the centre of mass, shape (3,) [m/s]; omega: space frame, shape (3,) [rad/s].
+            velocity: of the centre of mass, shape (3,) [m/s]; omega: space frame, shape (3,)
+                [rad/s].
             youngs_modulus, poisson_ratio: contact elasticity of the spheres [Pa], [-].
             motion: "free", "fixed" or "prescribed" (velocity/omega imposed; set ``body_velocity`` /
                 ``body_omega`` between advances to change them).
@@ -313,12 +316,16 @@ class DemSystem:
         c = np.asarray(centers, dtype=np.float64)
         r = np.asarray(radii, dtype=np.float64).reshape(-1)
         if c.ndim != 2 or c.shape[1] != 3 or len(c) == 0 or len(r) != len(c):
-            raise InputError(f"{label}: centers must be (k, 3) with k radii, got {c.shape} and {r.shape}")
+            raise InputError(
+                f"{label}: centers must be (k, 3) with k radii, got {c.shape} and {r.shape}"
+            )
         if not np.all(np.isfinite(c)):
             raise InputError(f"{label}: sphere centres must be finite")
         bad = np.flatnonzero(~(r > 0.0) | ~np.isfinite(r))
         if len(bad):
-            raise InputError(f"{label}: sphere radius must be > 0, got {r[bad[0]]!r} (sphere {bad[0]})")
+            raise InputError(
+                f"{label}: sphere radius must be > 0, got {r[bad[0]]!r} (sphere {bad[0]})"
+            )
         if motion not in _MOTIONS:
             raise InputError(f"{label}: motion must be free, fixed or prescribed, got {motion!r}")
         e_mod = _positive(youngs_modulus, f"{label}: youngs_modulus")
@@ -348,7 +355,9 @@ class DemSystem:
         else:
             tensor = np.asarray(inertia, dtype=np.float64)
             if tensor.shape != (3, 3) or not np.allclose(tensor, tensor.T, rtol=1e-10, atol=0.0):
-                raise InputError(f"{label}: inertia must be a symmetric (3, 3) tensor, got {inertia!r}")
+                raise InputError(
+                    f"{label}: inertia must be a symmetric (3, 3) tensor, got {inertia!r}"
+                )
         principal, axes = np.linalg.eigh(0.5 * (tensor + tensor.T))
         if not np.all(principal > 0.0):
             raise InputError(f"{label}: inertia must be positive definite, got moments {principal}")
@@ -394,7 +403,9 @@ class DemSystem:
         self._require_open()
         label = name or f"body {len(self._bodies)}"
         if not isinstance(lattice, Lattice):
-            raise InputError(f"{label}: lattice must be a dem_stage.lattice.Lattice, got {type(lattice)}")
+            raise InputError(
+                f"{label}: lattice must be a dem_stage.lattice.Lattice, got {type(lattice)}"
+            )
         if len(lattice.positions) == 0 or len(lattice.tetrahedra) == 0:
             raise InputError(f"{label}: the lattice is empty (0 particles or 0 quadruples)")
         rho = _positive(density, f"{label}: density")
@@ -404,16 +415,22 @@ class DemSystem:
             raise InputError(f"{label}: damping_time must be >= 0, got {damping_time!r}")
         if failure is not None:
             if failure.name not in failure_math.CRITERION_CODES:
-                raise InputError(f"{label}: failure criterion must be rankine or mohr_coulomb, got {failure.name!r}")
+                raise InputError(
+                    f"{label}: failure criterion must be rankine or mohr_coulomb, got "
+                    f"{failure.name!r}"
+                )
             _positive(failure.tensile_strength, f"{label}: failure tensile_strength")
             if failure.name == "mohr_coulomb":
                 _positive(failure.compressive_strength, f"{label}: failure compressive_strength")
         pos = np.asarray(lattice.positions, dtype=np.float64)
         tets = np.asarray(lattice.tetrahedra, dtype=np.int64)
         x = pos[tets]
-        vol = np.einsum("ij,ij->i", x[:, 1] - x[:, 0], np.cross(x[:, 2] - x[:, 0], x[:, 3] - x[:, 0])) / 6.0
+        edges = x[:, 1:] - x[:, :1]
+        vol = np.einsum("ij,ij->i", edges[:, 0], np.cross(edges[:, 1], edges[:, 2])) / 6.0
         if np.any(vol <= 0.0):
-            raise InputError(f"{label}: lattice has {int(np.sum(vol <= 0))} inverted or flat quadruples")
+            raise InputError(
+                f"{label}: lattice has {int(np.sum(vol <= 0))} inverted or flat quadruples"
+            )
         sphere_mass = np.zeros(len(pos))
         np.add.at(sphere_mass, tets.ravel(), np.repeat(rho * vol / 4.0, 4))
         if np.any(sphere_mass <= 0.0):
@@ -535,7 +552,9 @@ class DemSystem:
         self._law = law
         e = float(self.contact.restitution)
         self._damping = (
-            contact_math.linear_damping_ratio(e) if law == contact_math.LINEAR else contact_math.tsuji_alpha(e)
+            contact_math.linear_damping_ratio(e)
+            if law == contact_math.LINEAR
+            else contact_math.tsuji_alpha(e)
         )
         cpu.update_body_spheres(
             self.rigid_spheres, self.body_id, self.body_offset, self.body_position,
@@ -630,9 +649,7 @@ class DemSystem:
         order = np.lexsort((slots, nodes))
         local = np.full(n, -1, dtype=np.int64)
         local[self.qdem_particles] = np.arange(len(self.qdem_particles))
-        per_node = np.bincount(local[nodes], minlength=len(self.qdem_particles)) if ne else np.zeros(
-            len(self.qdem_particles), np.int64
-        )
+        per_node = np.bincount(local[nodes], minlength=len(self.qdem_particles))
         self.node_element_ptr = np.concatenate([[0], np.cumsum(per_node)]).astype(np.int64)
         self.node_element_slot = slots[order].astype(np.int64)
         # Bonds: lattice edges with the number of intact quadruples sharing them.
@@ -647,7 +664,8 @@ class DemSystem:
             cnt = np.zeros(0, np.int64)
         self.bond_partner = uniq[:, 1].astype(np.int64)
         self.bond_count = cnt.astype(np.int64)
-        self.bond_ptr = np.concatenate([[0], np.cumsum(np.bincount(uniq[:, 0], minlength=n))]).astype(np.int64)
+        self.bond_ptr = np.concatenate([[0], np.cumsum(np.bincount(uniq[:, 0],
+            minlength=n))]).astype(np.int64)
 
     # ------------------------------------------------------------------ time step
     def _estimate_dt(self) -> float:
@@ -657,7 +675,8 @@ class DemSystem:
         dt = math.inf
         if math.isfinite(m_min):
             if self._law == contact_math.LINEAR:
-                k_max = self.contact.normal_stiffness * max(1.0, self.contact.tangential_stiffness_ratio)
+                k_max = self.contact.normal_stiffness * max(1.0,
+                    self.contact.tangential_stiffness_ratio)
             else:
                 e_star = 1.0 / float(np.min(self.compliance))
                 r_ref = float(np.max(self.radius))
@@ -671,9 +690,8 @@ class DemSystem:
             grads = np.concatenate(
                 [-self.element_dm_inv.sum(axis=1)[:, None, :], self.element_dm_inv], axis=1
             )  # (ne, 4, 3): gradients of the four shape functions
-            k_el = (self.element_volume * (self.element_lambda + 2.0 * self.element_mu))[:, None] * np.sum(
-                grads**2, axis=2
-            )
+            modulus = self.element_volume * (self.element_lambda + 2.0 * self.element_mu)
+            k_el = modulus[:, None] * np.sum(grads**2, axis=2)
             np.add.at(k_node, self.tetrahedra.ravel(), k_el.ravel())
             free = self.qdem_particles[self.fixed[self.qdem_particles] == 0]
             if free.size:
@@ -729,8 +747,9 @@ class DemSystem:
         if len(self.tetrahedra):
             start = time.perf_counter()
             cpu.compute_element_forces(
-                self.position, self.velocity, self.tetrahedra, self.element_alive, self.element_dm_inv,
-                self.element_volume, self.element_lambda, self.element_mu, self.element_damping_time,
+                self.position, self.velocity, self.tetrahedra, self.element_alive,
+                self.element_dm_inv, self.element_volume, self.element_lambda, self.element_mu,
+                self.element_damping_time,
                 self.element_tensile_strength, self.element_compressive_strength,
                 self.element_criterion, self.element_force, self.element_stress,
                 self.element_failure_index,
@@ -743,10 +762,10 @@ class DemSystem:
         while True:
             old, new = self._hist[0], self._hist[1]
             cpu.compute_contact_forces(
-                self.position, self.velocity, self.omega, self.radius, self.inv_mass, self.compliance,
-                self.shear_compliance, self.body_id, self.body_self_contact, self.active,
-                self.bond_ptr, self.bond_partner, self.bond_count, self._cell_of, self._cell_start,
-                self._sorted, nx, ny, nz, self.plane_point, self.plane_normal, self._law,
+                self.position, self.velocity, self.omega, self.radius, self.inv_mass,
+                self.compliance, self.shear_compliance, self.body_id, self.body_self_contact,
+                self.active, self.bond_ptr, self.bond_partner, self.bond_count, self._cell_of,
+                self._cell_start, self._sorted, nx, ny, nz, self.plane_point, self.plane_normal, self._law,
                 float(self.contact.normal_stiffness), float(self._damping),
                 float(self.contact.tangential_stiffness_ratio), float(self.contact.friction),
                 float(dt_spring), old[0], old[1], old[2], new[0], new[1], new[2],
@@ -844,8 +863,8 @@ class DemSystem:
     def compute_forces(self) -> None:
         """Re-evaluate contacts, quadruple stresses and loads at the current state (no time step).
 
-        Use after editing ``position``/``velocity`` of QDEM particles directly. The tangential springs
-        are carried over unchanged (zero increment).
+        Use after editing ``position``/``velocity`` of QDEM particles directly. The tangential
+        springs are carried over unchanged (zero increment).
         """
         self.finalize()
         self._compute_forces(0.0)
@@ -913,19 +932,23 @@ class DemSystem:
         if self._max_overlap[worst] > self.initial_overlap_tolerance:
             partner = int(self._max_overlap_partner[worst])
             other = (
-                self._planes[-1 - partner][2] if partner < 0 else f"'{self.body_names[self.body_id[partner]]}'"
+                self._planes[-1 - partner][2]
+                if partner < 0
+                else f"'{self.body_names[self.body_id[partner]]}'"
             )
             raise InputError(
                 f"body '{self.body_names[self.body_id[worst]]}' overlaps {other} at start by "
-                f"{self._max_overlap[worst]:.3g} of the radius (tolerance {self.initial_overlap_tolerance})"
+                f"{self._max_overlap[worst]:.3g} of the radius (tolerance "
+                f"{self.initial_overlap_tolerance})"
             )
 
     def _update_elastic_summaries(self) -> None:
         for b in np.flatnonzero(self.body_rigid == 0):
             ids = np.flatnonzero(self.body_id == b)
             m = self.mass[ids]
-            self.body_position[b] = (m[:, None] * self.position[ids]).sum(axis=0) / self.body_mass[b]
-            self.body_velocity[b] = (m[:, None] * self.velocity[ids]).sum(axis=0) / self.body_mass[b]
+            w = m[:, None] / self.body_mass[b]
+            self.body_position[b] = (w * self.position[ids]).sum(axis=0)
+            self.body_velocity[b] = (w * self.velocity[ids]).sum(axis=0)
 
     def body_angular_momentum_space(self) -> np.ndarray:
         """Angular momentum of every rigid body about its centre of mass, space frame, (nb, 3)."""
@@ -964,4 +987,5 @@ class DemSystem:
             spheres: sphere ids, shape (k,); forces: shape (k, 3) [N].
         """
         self.finalize()
-        np.add.at(self.external_force, np.asarray(spheres, dtype=np.int64), np.asarray(forces, dtype=np.float64))
+        np.add.at(self.external_force, np.asarray(spheres, dtype=np.int64), np.asarray(forces,
+            dtype=np.float64))

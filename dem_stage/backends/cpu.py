@@ -1,11 +1,11 @@
-"""CPU backend of the DEM stage: numba ``prange`` loop shells around the scalar physics in ``*_math``.
+"""CPU backend of the DEM stage: numba ``prange`` shells around the scalar physics in ``*_math``.
 
 Every parallel loop is in gather form: iteration i writes only the rows it owns (sphere i, body i,
 element i), and whatever is summed per particle is summed in a fixed order (contacts sorted by the
 partner's global id, element contributions through a fixed transposed index). Results are therefore
-bitwise identical for any number of threads. Kernels do not allocate; capacities are checked by flags
-that the orchestrator reads after the launch. One compiled signature per kernel (all floats float64,
-all indices int64, flags uint8).
+bitwise identical for any number of threads. Kernels do not allocate; capacities are checked by
+flags that the orchestrator reads after the launch. One compiled signature per kernel (all floats
+float64, all indices int64, flags uint8).
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ import os
 
 # With the OpenMP threading layer an idle worker spins; on a shared or oversubscribed machine every
 # prange launch then waits for descheduled spinners (measured: 5 ms per launch instead of 15 us on
-# the 2-core CI box). Passive waiting fixes that; it must be set before the OpenMP runtime starts and
-# only applies if the user has not chosen a policy.
+# the 2-core CI box). Passive waiting fixes that; it must be set before the OpenMP runtime starts
+# and only applies if the user has not chosen a policy.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numba
@@ -143,36 +143,41 @@ def compute_contact_forces(
     max_overlap,
     max_overlap_partner,
 ):
-    """Contact force and torque on every sphere from its neighbours and the wall planes (gather form).
+    """Contact force and torque on every sphere from its neighbours and the walls (gather form).
 
-    For sphere i the contacts are collected into ``hist_partner_new[i]`` (planes as ``-1 - p``), sorted
-    by partner id, and evaluated in that order; the tangential spring of each contact is carried over
-    from ``hist_*_old`` by partner id, rotated onto the current tangent plane (magnitude kept),
-    incremented by ``v_t dt`` and capped by Coulomb. Both spheres of a pair evaluate the same floating
-    point operations on exactly negated vectors, so their forces are exactly opposite and their springs
-    stay exactly opposite. Pairs in the same rigid or unbreakable body, or bonded in the same QDEM body, are skipped.
+    For sphere i the contacts are collected into ``hist_partner_new[i]`` (planes as ``-1 - p``),
+    sorted by partner id, and evaluated in that order; the tangential spring of each contact is
+    carried over from ``hist_*_old`` by partner id, rotated onto the current tangent plane
+    (magnitude kept), incremented by ``v_t dt`` and capped by Coulomb. Both spheres of a pair
+    evaluate the same floating point operations on exactly negated vectors, so their forces are
+    exactly opposite and their springs stay exactly opposite. Pairs in the same rigid or unbreakable
+    body, or bonded in the same QDEM body, are skipped.
 
     Args:
         position, velocity, omega: sphere centres [m], centre velocities [m/s], angular velocities
             [rad/s], shape (n, 3).
         radius: [m], shape (n,).
-        inv_mass: inverse mass of the owning body (rigid) or particle (QDEM), 0 if fixed, (n,) [1/kg].
+        inv_mass: inverse mass of the owning body (rigid) or particle (QDEM), 0 if fixed, (n,)
+            [1/kg].
         compliance: ``(1 - nu^2)/E`` [1/Pa], shape (n,).
         shear_compliance: ``(2 - nu)/G`` [1/Pa], shape (n,).
         body_id: owning body, shape (n,) int64.
         body_self_contact: 1 if spheres of body b may touch each other (breakable QDEM bodies, and
             then only if not bonded), 0 for rigid and unbreakable bodies, shape (nb,) uint8.
         active: 1 if sphere takes part in contact, shape (n,) uint8.
-        bond_ptr, bond_partner, bond_count: CSR of lattice bonds (intact quadruples per edge), int64.
+        bond_ptr, bond_partner, bond_count: CSR of lattice bonds (intact quadruples per edge),
+            int64.
         cell_of, cell_start, sorted_index: cell list from ``sort_by_cell``; n_cx, n_cy, n_cz: grid.
         plane_point, plane_normal: walls, shape (n_planes, 3); normals point into the free side.
         law: 0 linear, 1 hertz; linear_stiffness [N/m]; damping zeta or alpha [-];
-        stiffness_ratio: k_t/k_n (linear) [-]; friction: mu [-]; dt: step of the spring increment [s].
+        stiffness_ratio: k_t/k_n (linear) [-]; friction: mu [-]; dt: step of the spring increment
+            [s].
         hist_*_old: contact history of the previous evaluation; hist_*_new: output, shapes (n,),
             (n, K), (n, K, 3) [m].
         force, torque: output, shape (n, 3) [N], [N m] (torque about the sphere centre).
         overflow: output 1 where more than K contacts were found, shape (n,) uint8.
-        max_overlap: output largest overlap / smaller radius, shape (n,); max_overlap_partner: its key.
+        max_overlap: output largest overlap / smaller radius, shape (n,); max_overlap_partner: its
+            key.
     """
     n = position.shape[0]
     capacity = hist_partner_new.shape[1]
@@ -317,7 +322,8 @@ def compute_contact_forces(
             uy = viy - vjy
             uz = viz - vjz
             delta_dot = ux * nx + uy * ny + uz * nz
-            f_n = _normal_force(law, delta, delta_dot, e_star, r_star, m_star, linear_stiffness, damping)
+            f_n = _normal_force(law, delta, delta_dot, e_star, r_star, m_star, linear_stiffness,
+                damping)
             utx = ux - delta_dot * nx
             uty = uy - delta_dot * ny
             utz = uz - delta_dot * nz
@@ -346,7 +352,8 @@ def compute_contact_forces(
             sx += utx * dt
             sy += uty * dt
             sz += utz * dt
-            k_t = _tangential_stiffness(law, delta, g_star, r_star, linear_stiffness, stiffness_ratio)
+            k_t = _tangential_stiffness(law, delta, g_star, r_star, linear_stiffness,
+                stiffness_ratio)
             c_t = _tangential_damping(law, delta, k_t, m_star, damping)
             ftx = -k_t * sx - c_t * utx
             fty = -k_t * sy - c_t * uty
@@ -440,7 +447,8 @@ def compute_element_forces(
     Args:
         position, velocity: particle state, shape (n, 3) [m], [m/s].
         tetrahedra: particle ids, shape (ne, 4) int64; alive: 1 if intact, shape (ne,) uint8.
-        dm_inv: inverse rest edge matrices, shape (ne, 3, 3) [1/m]; volume: rest volumes (ne,) [m^3].
+        dm_inv: inverse rest edge matrices, shape (ne, 3, 3) [1/m]; volume: rest volumes (ne,)
+            [m^3].
         lam, mu: Lame constants, shape (ne,) [Pa]; tau: Kelvin-Voigt time, shape (ne,) [s].
         tensile_strength, compressive_strength: f_t, f_c, shape (ne,) [Pa].
         criterion: 0 Rankine, 1 Mohr-Coulomb, -1 none, shape (ne,) int64.
@@ -528,7 +536,8 @@ def kick_particles(particles, fixed, total_force, mass, gravity, drag, dt_half, 
             continue
         inv_m = 1.0 / mass[i]
         for a in range(3):
-            velocity[i, a] += (total_force[i, a] * inv_m + gravity[a] - drag * velocity[i, a]) * dt_half
+            accel = total_force[i, a] * inv_m + gravity[a] - drag * velocity[i, a]
+            velocity[i, a] += accel * dt_half
         if planar:
             velocity[i, 2] = 0.0
 
@@ -558,14 +567,15 @@ def kick_bodies(
 ):
     """Half kick of free rigid bodies: translation and quaternion momentum.
 
-    ``v += (F/m + g) dt/2``; ``p += dt/2 * 2 S(q) (0, R^T tau)`` (Miller et al. 2002). In planar mode the
-    z force and the x, y torques are dropped and ``omega_z += tau_z / I_zz dt/2``.
+    ``v += (F/m + g) dt/2``; ``p += dt/2 * 2 S(q) (0, R^T tau)`` (Miller et al. 2002). In planar
+    mode the z force and the x, y torques are dropped and ``omega_z += tau_z / I_zz dt/2``.
 
     Args:
         motion: body motion code, shape (nb,) int64 (only FREE bodies are kicked).
         body_force, body_torque: shape (nb, 3) [N], [N m] (contacts + external, no gravity).
-        mass: [kg], inertia: principal moments (nb, 3) [kg m^2], inertia_z: I_zz about the COM in the
-            space frame (nb,) [kg m^2] (planar mode); gravity: (3,) [m/s^2]; dt_half [s]; planar.
+        mass: [kg], inertia: principal moments (nb, 3) [kg m^2], inertia_z: I_zz about the COM in
+            the space frame (nb,) [kg m^2] (planar mode); gravity: (3,) [m/s^2]; dt_half [s];
+            planar.
         quaternion, momentum: orientation and conjugate momentum, shape (nb, 4).
         velocity, omega: in/out, shape (nb, 3) [m/s], [rad/s] (omega in the space frame).
     """
@@ -635,9 +645,9 @@ def _rotate_body(b, kind, planar, dt, inertia, quaternion, momentum, omega):
 def drift_bodies(motion, inertia, dt, planar, position, quaternion, momentum, velocity, omega):
     """Drift of rigid bodies: ``x += v dt`` and the rotation over dt.
 
-    Free bodies rotate by the NO_SQUISH splitting R3(h/2) R2(h/2) R1(h) R2(h/2) R3(h/2) (Miller et al.
-    2002, doi:10.1063/1.1473654), or about z in planar mode; prescribed bodies by the exact rotation
-    of their given space-frame omega; fixed and QDEM bodies do not move here.
+    Free bodies rotate by the NO_SQUISH splitting R3(h/2) R2(h/2) R1(h) R2(h/2) R3(h/2) (Miller et
+    al. 2002, doi:10.1063/1.1473654), or about z in planar mode; prescribed bodies by the exact
+    rotation of their given space-frame omega; fixed and QDEM bodies do not move here.
 
     Args:
         motion: body motion codes, shape (nb,) int64.
@@ -659,7 +669,7 @@ def update_body_spheres(
     rigid_spheres, body_id, body_offset, body_position, body_quaternion, body_velocity, body_omega,
     position, velocity, omega,
 ):
-    """Sphere centres and velocities of rigid bodies: ``x_s = x_g + R r_s``, ``v_s = v_g + w x (x_s - x_g)``.
+    """Sphere centres and velocities of rigid bodies: ``x_s = x_g + R r_s``, ``v_s = v_g + w x r``.
 
     Args:
         rigid_spheres: ids of spheres in rigid bodies, shape (nr,) int64.
@@ -672,7 +682,8 @@ def update_body_spheres(
         s = rigid_spheres[k]
         b = body_id[s]
         rx, ry, rz = _quat_rotate(
-            body_quaternion[b, 0], body_quaternion[b, 1], body_quaternion[b, 2], body_quaternion[b, 3],
+            body_quaternion[b, 0], body_quaternion[b, 1], body_quaternion[b, 2],
+            body_quaternion[b, 3],
             body_offset[s, 0], body_offset[s, 1], body_offset[s, 2],
         )
         wx = body_omega[b, 0]

@@ -1,4 +1,4 @@
-"""Small mixed DEM case run in a subprocess by test_determinism.py; prints a hash of the final state.
+"""Small mixed DEM case run in a subprocess by test_determinism.py; prints a final-state hash.
 
 Frictional Hertz contact of a pile of spheres and clumps falling onto a plane and onto a breakable
 QDEM block, so that contacts, history, body reductions, quadruple forces and fracture all run.
@@ -14,7 +14,8 @@ from dem_stage import ContactModel, DemSystem, FailureCriterion, box_lattice
 
 def main() -> None:
     rng = np.random.default_rng(7)
-    system = DemSystem(ContactModel(law="hertz", restitution=0.5, friction=0.4, reference_speed=3.0))
+    system = DemSystem(ContactModel(law="hertz", restitution=0.5, friction=0.4,
+        reference_speed=3.0))
     system.add_plane([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
     block = box_lattice([0.0, 0.0, 0.036], [0.4, 0.4, 0.236], 0.05 * np.sqrt(2.0))
     system.add_qdem_body(
@@ -36,7 +37,8 @@ def main() -> None:
         [system.position.ravel(), system.velocity.ravel(), system.body_quaternion.ravel(),
          system.element_alive.astype(np.float64)]
     )
-    print(hashlib.sha256(state.tobytes()).hexdigest(), int(system.element_alive.sum()), system.steps)
+    print(hashlib.sha256(state.tobytes()).hexdigest(), int(system.element_alive.sum()),
+        system.steps)
 
 
 if __name__ == "__main__":

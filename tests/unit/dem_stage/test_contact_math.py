@@ -23,7 +23,8 @@ def test_hertz_force_overlap_law():
 def test_linear_damping_ratio_reproduces_restitution():
     for e in (0.1, 0.5, 0.9):
         zeta = cm.linear_damping_ratio(e)
-        assert math.exp(-zeta * math.pi / math.sqrt(1.0 - zeta * zeta)) == pytest.approx(e, rel=1e-12)
+        assert math.exp(-zeta * math.pi / math.sqrt(1.0 - zeta * zeta)) == pytest.approx(e,
+            rel=1e-12)
     assert cm.linear_damping_ratio(1.0) == 0.0
 
 
@@ -44,4 +45,5 @@ def test_coulomb_scale():
 def test_mindlin_tangential_stiffness():
     k_t = cm.tangential_stiffness(cm.HERTZ, 1e-5, 1e10, 5e-3, 0.0, 0.0)
     assert k_t == pytest.approx(8.0 * 1e10 * math.sqrt(5e-3 * 1e-5), rel=1e-14)
-    assert cm.tangential_stiffness(cm.LINEAR, 1e-5, 1e10, 5e-3, 1e6, 2.0 / 7.0) == pytest.approx(2e6 / 7)
+    assert cm.tangential_stiffness(cm.LINEAR, 1e-5, 1e10, 5e-3, 1e6,
+        2.0 / 7.0) == pytest.approx(2e6 / 7)

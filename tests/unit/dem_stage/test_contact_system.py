@@ -11,7 +11,8 @@ from dem_stage import ContactModel, DemSystem
 @pytest.mark.parametrize("law", ["hertz", "linear"])
 def test_pair_forces_are_equal_and_opposite(law):
     rng = np.random.default_rng(11)
-    contact = ContactModel(law=law, restitution=0.4, friction=0.5, normal_stiffness=1e5, reference_speed=2.0)
+    contact = ContactModel(law=law, restitution=0.4, friction=0.5, normal_stiffness=1e5,
+        reference_speed=2.0)
     s = DemSystem(contact, gravity=(0, 0, 0), initial_overlap_tolerance=0.3)
     # A jittered, pre-compressed cubic block of spheres of mixed sizes with random motion.
     for i in range(5):
@@ -36,7 +37,8 @@ def test_tangential_history_survives_resorting():
     contact = ContactModel(law="hertz", restitution=0.3, friction=0.5, reference_speed=1.0)
     s = DemSystem(contact, gravity=(3.0, 0.0, -9.81))
     s.add_plane([0, 0, 0], [0, 0, 1])
-    s.add_clump([[0, 0, 0.05], [0.08, 0, 0.05]], [0.05, 0.05], density=2000.0, youngs_modulus=1e8, name="block")
+    s.add_clump([[0, 0, 0.05], [0.08, 0, 0.05]], [0.05, 0.05], density=2000.0, youngs_modulus=1e8,
+        name="block")
     for k in range(20):
         s.add_sphere([-0.5 + 0.06 * k, 0.5, 0.3 + 0.1 * (k % 3)], 0.02, density=1000.0,
                      velocity=(0.0, -3.0, 0.0), youngs_modulus=1e8)

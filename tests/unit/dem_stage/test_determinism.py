@@ -13,7 +13,8 @@ CASE = Path(__file__).with_name("determinism_case.py")
 def _run(threads: int) -> str:
     env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
     out = subprocess.run(
-        [sys.executable, str(CASE)], env=env, capture_output=True, text=True, check=True, timeout=600
+        [sys.executable,
+            str(CASE)], env=env, capture_output=True, text=True, check=True, timeout=600
     )
     return out.stdout.strip()
 

@@ -15,7 +15,8 @@ def _lattice():
 def test_poisson_ratio_half_or_more():
     s = DemSystem()
     with pytest.raises(InputError, match=r"beam.*poisson_ratio.*0\.5"):
-        s.add_qdem_body(_lattice(), density=1000.0, youngs_modulus=1e6, poisson_ratio=0.5, name="beam")
+        s.add_qdem_body(_lattice(), density=1000.0, youngs_modulus=1e6, poisson_ratio=0.5,
+            name="beam")
     with pytest.raises(InputError, match=r"ball.*poisson_ratio.*0\.6"):
         s.add_sphere([0, 0, 0], 0.1, density=1000.0, poisson_ratio=0.6, name="ball")
 
@@ -30,7 +31,8 @@ def test_non_positive_radius_mass_modulus(value):
     with pytest.raises(InputError, match=rf"ball.*youngs_modulus.*{value}"):
         s.add_sphere([0, 0, 0], 0.1, density=1000.0, youngs_modulus=value, name="ball")
     with pytest.raises(InputError, match=rf"beam.*youngs_modulus.*{value}"):
-        s.add_qdem_body(_lattice(), density=1000.0, youngs_modulus=value, poisson_ratio=0.2, name="beam")
+        s.add_qdem_body(_lattice(), density=1000.0, youngs_modulus=value, poisson_ratio=0.2,
+            name="beam")
 
 
 def test_overlapping_bodies_at_start():

@@ -38,7 +38,8 @@ def test_box_is_tiled_exactly_by_positive_quadruples():
     normal = np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])
     outward = np.einsum("ij,ij->i", normal, x.mean(axis=1) - [0.2, 0.1, 0.3])
     assert np.all(outward > 0)
-    assert 0.5 * np.linalg.norm(normal, axis=1).sum() == pytest.approx(2 * (0.08 + 0.24 + 0.12), rel=1e-12)
+    assert 0.5 * np.linalg.norm(normal, axis=1).sum() == pytest.approx(2 * (0.08 + 0.24 + 0.12),
+        rel=1e-12)
 
 
 @pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # meshio STL size probe
@@ -52,8 +53,11 @@ def test_cylinder_and_mesh_lattices(tmp_path):
     finer = cylinder_lattice([0, 0, 0], [0, 0, 1], 0.2, 0.5, 0.02)
     assert 0.7 * exact < _volumes(cyl).sum() < _volumes(finer).sum() < exact
     # A closed STL cube filled through meshio gives the same particles as the box filler.
-    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]]) * 0.3
-    tri = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4], [1, 2, 6], [1, 6, 5],
+    v = 0.3 * np.array(
+        [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]]
+    )
+    tri = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4], [1, 2, 6],
+        [1, 6, 5],
                     [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]])
     path = tmp_path / "cube.stl"
     meshio.write(path, meshio.Mesh(v, [("triangle", tri)]), binary=False)
@@ -66,7 +70,8 @@ def test_cylinder_and_mesh_lattices(tmp_path):
 def test_element_forces_balance_and_patch_test():
     rng = np.random.default_rng(5)
     lam, mu = lame_parameters(2.0e9, 0.3)
-    rest = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float) * 0.1 + rng.normal(size=(4, 3)) * 0.01
+    rest = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]],
+        float) * 0.1 + rng.normal(size=(4, 3)) * 0.01
     dm = np.stack([rest[1] - rest[0], rest[2] - rest[0], rest[3] - rest[0]], axis=1)
     dm_inv = np.linalg.inv(dm)
     grad = 1e-6 * rng.normal(size=(3, 3))
@@ -78,7 +83,8 @@ def test_element_forces_balance_and_patch_test():
     assert np.abs(force.sum(axis=0)).max() < 1e-12 * np.abs(force).max()
     eps = 0.5 * (grad + grad.T)
     sigma = lam * np.trace(eps) * np.eye(3) + 2 * mu * eps
-    got = np.array([[stress[0], stress[3], stress[5]], [stress[3], stress[1], stress[4]], [stress[5], stress[4], stress[2]]])
+    got = np.array([[stress[0], stress[3], stress[5]], [stress[3], stress[1], stress[4]],
+        [stress[5], stress[4], stress[2]]])
     assert np.allclose(got, sigma, rtol=0, atol=1e-5 * np.abs(sigma).max())
     # Energy consistency: the force is minus the gradient of the stored energy (central difference).
     def energy(pos):
@@ -114,7 +120,8 @@ def test_qdem_block_rests_on_plane_and_on_sphere_contact():
     lat = box_lattice([0, 0, 0.0354], [0.2, 0.2, 0.2354], 0.05 * SQRT2)
     s = DemSystem()
     s.add_plane([0, 0, 0], [0, 0, 1])
-    s.add_qdem_body(lat, density=1000.0, youngs_modulus=1e6, poisson_ratio=0.3, damping_time=1e-3, name="block")
+    s.add_qdem_body(lat, density=1000.0, youngs_modulus=1e6, poisson_ratio=0.3, damping_time=1e-3,
+        name="block")
     ball = s.add_sphere([0.1, 0.1, 0.33], 0.05, density=1000.0, youngs_modulus=1e6)
     s.finalize()
     s.advance(0.6)

@@ -1,4 +1,4 @@
-"""Rigid bodies: mass properties, momentum conservation, external force/torque, fixed/prescribed, planar."""
+"""Rigid bodies: mass properties, momenta, external force/torque, fixed/prescribed, planar."""
 
 from __future__ import annotations
 
@@ -27,8 +27,10 @@ def test_clump_mass_properties_from_spheres_and_given():
 def test_collision_of_clumps_conserves_momentum():
     contact = ContactModel(law="hertz", restitution=0.6, friction=0.4, reference_speed=2.0)
     s = DemSystem(contact, gravity=(0, 0, 0))
-    s.add_clump([[0, 0, 0], [0.05, 0.02, 0]], [0.03, 0.02], density=2000.0, velocity=(1.0, 0.1, 0), omega=(0, 0, 3))
-    s.add_clump([[0.2, 0.01, 0.01], [0.24, 0.0, 0.03]], [0.03, 0.025], density=2000.0, velocity=(-1.0, 0, 0))
+    s.add_clump([[0, 0, 0], [0.05, 0.02, 0]], [0.03, 0.02], density=2000.0, velocity=(1.0, 0.1, 0),
+        omega=(0, 0, 3))
+    s.add_clump([[0.2, 0.01, 0.01], [0.24, 0.0, 0.03]], [0.03, 0.025], density=2000.0,
+        velocity=(-1.0, 0, 0))
     s.finalize()
     p0 = s.linear_momentum()
     ang0 = _total_angular_momentum(s)
@@ -56,14 +58,17 @@ def test_external_force_gives_force_and_torque():
     assert s.body_velocity[0, 1] == pytest.approx(4.0 / 2.0 * 1e-3, rel=1e-12)
     i_z = 2 * (0.4 * 1.0 * 0.05**2 + 1.0 * 0.1**2)
     assert s.body_omega[0, 2] == pytest.approx(0.4 / i_z * 1e-3, rel=1e-6)
-    assert s.velocity[1, 1] == pytest.approx(s.body_velocity[0, 1] + 0.1 * s.body_omega[0, 2], rel=1e-12)
+    assert s.velocity[1, 1] == pytest.approx(s.body_velocity[0, 1] + 0.1 * s.body_omega[0, 2],
+        rel=1e-12)
 
 
 def test_fixed_and_prescribed_bodies():
     contact = ContactModel(law="linear", normal_stiffness=1e5, restitution=0.5, friction=0.3)
     s = DemSystem(contact)
-    wall = s.add_clump([[0, 0, 0], [0.1, 0, 0], [0.2, 0, 0]], [0.05] * 3, density=1000.0, motion="fixed")
-    paddle = s.add_sphere([0.1, 0, 0.3], 0.05, density=1000.0, motion="prescribed", velocity=(0, 0, -0.5),
+    wall = s.add_clump([[0, 0, 0], [0.1, 0, 0], [0.2, 0, 0]], [0.05] * 3, density=1000.0,
+        motion="fixed")
+    paddle = s.add_sphere([0.1, 0, 0.3], 0.05, density=1000.0, motion="prescribed", velocity=(0, 0,
+        -0.5),
                           omega=(0, 0, 2.0))
     ball = s.add_sphere([0.1, 0, 0.1001], 0.05, density=1000.0)
     s.finalize()
@@ -82,7 +87,8 @@ def test_planar_mode_keeps_bodies_in_plane():
     contact = ContactModel(law="hertz", restitution=0.5, friction=0.5, reference_speed=2.0)
     s = DemSystem(contact, gravity=(0, -9.81, 0), planar=True)
     s.add_plane([0, 0, 0], [0, 1, 0])
-    s.add_clump([[0, 0.1, 0], [0.05, 0.13, 0]], [0.03, 0.02], density=2000.0, velocity=(0.5, 0, 0.7), omega=(3, 1, 2))
+    s.add_clump([[0, 0.1, 0], [0.05, 0.13, 0]], [0.03, 0.02], density=2000.0, velocity=(0.5, 0,
+        0.7), omega=(3, 1, 2))
     s.finalize()
     s.external_force[1] = [0.0, 0.0, 5.0]
     s.advance(0.5)

@@ -56,7 +56,8 @@ def _two_spheres(material: str, law: str = "hertz", e: float = 1.0, stiffness: f
     e_mod, nu, rho = MATERIALS[material]
     radius, speed = 0.010, 10.0
     system = DemSystem(
-        ContactModel(law=law, restitution=e, friction=0.0, normal_stiffness=stiffness, reference_speed=20.0),
+        ContactModel(law=law, restitution=e, friction=0.0, normal_stiffness=stiffness,
+            reference_speed=20.0),
         gravity=(0.0, 0.0, 0.0),
     )
     for sign in (-1.0, 1.0):
@@ -76,7 +77,8 @@ def _sphere_on_plane(material: str, law: str = "hertz", e: float = 1.0, stiffnes
     e_mod, nu, rho = MATERIALS[material]
     radius, speed = 0.10, 0.2
     system = DemSystem(
-        ContactModel(law=law, restitution=e, friction=0.0, normal_stiffness=stiffness, reference_speed=0.2),
+        ContactModel(law=law, restitution=e, friction=0.0, normal_stiffness=stiffness,
+            reference_speed=0.2),
         gravity=(0.0, 0.0, 0.0),
     )
     system.add_sphere(

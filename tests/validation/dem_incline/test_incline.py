@@ -20,7 +20,8 @@ def _run(theta_deg: float, law: str):
         law=law, restitution=0.3, friction=MU, normal_stiffness=2.0e6, reference_speed=0.5
     )
     system = DemSystem(contact, gravity=(G * math.sin(theta), 0.0, -G * math.cos(theta)))
-    system.add_sphere([0.0, 0.0, radius], radius, density=2500.0, youngs_modulus=1.0e8, poisson_ratio=0.3)
+    system.add_sphere([0.0, 0.0, radius], radius, density=2500.0, youngs_modulus=1.0e8,
+        poisson_ratio=0.3)
     system.add_plane([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
     times, xs, slips = [], [], []
     for _ in range(40):

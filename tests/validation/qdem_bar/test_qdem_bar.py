@@ -20,7 +20,8 @@ def test_uniaxial_tension_effective_moduli(nu):
     sigma = 1e-4 * e_mod
     load = traction_forces(
         lattice, lambda x: np.all(np.abs(x[:, :, 0] - length) < 1e-9, axis=1), [sigma, 0, 0]
-    ) + traction_forces(lattice, lambda x: np.all(np.abs(x[:, :, 0]) < 1e-9, axis=1), [-sigma, 0, 0])
+    ) + traction_forces(lattice, lambda x: np.all(np.abs(x[:, :, 0]) < 1e-9, axis=1), [-sigma, 0,
+        0])
     system = DemSystem(gravity=(0, 0, 0), particle_damping=300.0)
     system.add_qdem_body(lattice, density=rho, youngs_modulus=e_mod, poisson_ratio=nu, name="bar")
     system.finalize()
@@ -54,7 +55,8 @@ def test_cantilever_self_weight_timoshenko():
     omega1 = 3.516 * math.sqrt(e_mod * inertia / (rho * area * length**4))
     system = DemSystem(gravity=(0, 0, -g), particle_damping=2 * omega1, dt_safety=0.4)
     system.add_qdem_body(
-        lattice, density=rho, youngs_modulus=e_mod, poisson_ratio=nu, fixed=lambda p: p[:, 0] < 1e-9,
+        lattice, density=rho, youngs_modulus=e_mod, poisson_ratio=nu,
+        fixed=lambda p: p[:, 0] < 1e-9,
         name="cantilever",
     )
     system.finalize()
@@ -79,7 +81,8 @@ def test_rigid_rotation_is_stress_free(axis):
     e_mod = 3.0e10
     lattice = box_lattice([0, 0, 0], [0.6, 0.2, 0.2], 0.05 * SQRT2)
     system = DemSystem(gravity=(0, 0, 0))
-    system.add_qdem_body(lattice, density=2400.0, youngs_modulus=e_mod, poisson_ratio=0.2, damping_time=1e-3)
+    system.add_qdem_body(lattice, density=2400.0, youngs_modulus=e_mod, poisson_ratio=0.2,
+        damping_time=1e-3)
     system.finalize()
     rot = _rotation(axis, math.pi / 2)
     center = system.position.mean(axis=0)

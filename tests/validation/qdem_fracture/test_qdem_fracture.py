@@ -22,8 +22,8 @@ def test_bar_breaks_at_tensile_strength_into_two_fragments():
     v0 = np.array([0.2, -0.1, 0.05])
     system = DemSystem(gravity=(0, 0, 0))
     system.add_qdem_body(
-        lattice, density=rho, youngs_modulus=e_mod, poisson_ratio=nu, damping_time=3e-4, velocity=v0,
-        failure=FailureCriterion("rankine", f_t), name="bar",
+        lattice, density=rho, youngs_modulus=e_mod, poisson_ratio=nu, damping_time=3e-4,
+        velocity=v0, failure=FailureCriterion("rankine", f_t), name="bar",
     )
     system.finalize()
     xs = system.position[system.tetrahedra][:, :, 0]
