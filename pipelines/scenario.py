@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from pipelines.bodies import BodyConfig, CouplingConfig, validate_bodies
 from pipelines.config import apply_overrides, from_dict, meta, read_toml
 from pipelines.errors import ScenarioError
 
@@ -108,6 +109,8 @@ class Scenario:
     obstacle: list[Block] = ()  # type: ignore[assignment]
     probe: list[Probe] = ()  # type: ignore[assignment]
     dam_break: DamBreakConfig | None = None
+    body: list[BodyConfig] = ()  # type: ignore[assignment]  # SPH-DEM bodies (pipelines.bodies)
+    coupling: CouplingConfig | None = None
 
     def validate(self, source: str) -> None:
         """Geometry checks that need the whole scenario; errors name file, key and expectation."""
@@ -141,6 +144,7 @@ class Scenario:
                             f"{source}: key '{table}[{i}]': box {list(b.lower_m)}..{list(b.upper_m)}"
                             f" expected inside the tank {list(tank.lower_m)}..{list(tank.upper_m)}"
                         )
+        validate_bodies(self, source)
         if not self.fluid:
             raise ScenarioError(f"{source}: expected at least one [[fluid]] block")
         names = set()
