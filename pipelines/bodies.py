@@ -1,0 +1,88 @@
+"""Scenario tables for solid bodies and the SPH-DEM coupling (``[[body]]``, ``[coupling]``).
+
+A body is a set of solid particles (boxes, cylinders, spheres) that is fixed, moves with a
+prescribed velocity (moving walls, plates, pistons) or is free (a rigid DEM clump driven by the
+fluid force, gravity and contacts). Every body gets force/torque and pose columns in probes.csv
+(``<name>_fx``, ``<name>_fy``[, ``_fz``], ``<name>_tz`` or ``_tx/_ty/_tz``, ``<name>_x`` ...).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from pipelines.config import meta
+from pipelines.errors import ScenarioError
+
+
+@dataclass(frozen=True)
+class BodyConfig:
+    """One body of solid particles.
+
+    Geometry: ``box`` from ``lower_m`` to ``upper_m``; ``cylinder`` (2-D disc; 3-D axis along z of
+    length ``length_m``) and ``sphere`` of ``radius_m`` about ``center_m``.
+    """
+
+    name: str = ""
+    shape: str = field(default="box", metadata=meta("", choices=("box", "cylinder", "sphere")))
+    lower_m: tuple[float, ...] = ()
+    upper_m: tuple[float, ...] = ()
+    center_m: tuple[float, ...] = ()
+    radius_m: float = field(default=0.0, metadata=meta("cylinder/sphere radius [m]", ge=0))
+    length_m: float = field(default=0.0, metadata=meta("3-D cylinder length along z [m]", ge=0))
+    motion: str = field(default="fixed", metadata=meta(
+        "fixed, prescribed (v(t) = velocity + amplitude sin(2 pi t/period)) or free (DEM)",
+        choices=("fixed", "prescribed", "free")))
+    density_kg_m3: float = field(default=1000.0, metadata=meta("body density (free)", gt=0))
+    velocity_m_s: tuple[float, ...] = ()
+    amplitude_m_s: tuple[float, ...] = ()
+    period_s: float = field(default=0.0, metadata=meta("period of the oscillation [s]", ge=0))
+
+
+@dataclass(frozen=True)
+class CouplingConfig:
+    """Options of the coupled step (DESIGN.md section 4)."""
+
+    body_force_m_s2: tuple[float, ...] = ()
+    moving_walls: bool = field(default=False, metadata=meta(
+        "drive the tank walls through the moving-solid machinery (v = 0 prescribed)"))
+    wall_no_slip: bool = field(default=True, metadata=meta(
+        "viscous term sees 2 v_s - v~_s on solids (Adami 2012 no-slip)"))
+    restitution: float = field(default=0.5, metadata=meta("DEM restitution [-]", gt=0, le=1))
+    friction: float = field(default=0.3, metadata=meta("DEM Coulomb friction [-]", ge=0))
+    youngs_modulus_pa: float = field(default=1.0e8, metadata=meta("DEM contact E [Pa]", gt=0))
+    reference_speed_m_s: float = field(default=2.0, metadata=meta("DEM impact speed [m/s]", gt=0))
+    tank_planes: bool = field(default=True, metadata=meta("DEM contact planes on the tank walls"))
+
+
+def validate_bodies(scn, source: str) -> None:
+    """Checks of the ``[[body]]`` tables that need the scenario's dimension."""
+    d = scn.dimension
+    names = {p.name for p in scn.probe} | {"time_s"}
+    for i, b in enumerate(scn.body):
+        where = f"{source}: key 'body[{i}]"
+        if not b.name:
+            raise ScenarioError(f"{where}.name': expected a name")
+        if b.name in names:
+            raise ScenarioError(f"{where}.name': '{b.name}' is used twice")
+        names.add(b.name)
+        if b.shape == "box":
+            for key, vec in (("lower_m", b.lower_m), ("upper_m", b.upper_m)):
+                if len(vec) != d:
+                    raise ScenarioError(f"{where}.{key}': expected {d} numbers, got {len(vec)}")
+            if any(b.upper_m[k] <= b.lower_m[k] for k in range(d)):
+                raise ScenarioError(f"{where}.upper_m': expected above lower_m")
+        else:
+            if len(b.center_m) != d:
+                raise ScenarioError(f"{where}.center_m': expected {d} numbers")
+            if b.radius_m <= 0:
+                raise ScenarioError(f"{where}.radius_m': expected > 0 for a {b.shape}")
+            if b.shape == "cylinder" and d == 3 and b.length_m <= 0:
+                raise ScenarioError(f"{where}.length_m': expected > 0 for a 3-D cylinder")
+        for key, vec in (("velocity_m_s", b.velocity_m_s), ("amplitude_m_s", b.amplitude_m_s)):
+            if vec and len(vec) != d:
+                raise ScenarioError(f"{where}.{key}': expected {d} numbers, got {len(vec)}")
+        if b.motion != "prescribed" and (b.amplitude_m_s or b.period_s):
+            raise ScenarioError(f"{where}': amplitude_m_s/period_s need motion = 'prescribed'")
+    c = scn.coupling
+    if c is not None and c.body_force_m_s2 and len(c.body_force_m_s2) != d:
+        raise ScenarioError(f"{source}: key 'coupling.body_force_m_s2': expected {d} numbers")
