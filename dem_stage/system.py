@@ -733,8 +733,11 @@ class DemSystem:
             self.position, self.active, lo, 1.0 / cell, int(dims[0]), int(dims[1]), int(dims[2]),
             self._cell_of,
         )
-        self._cell_start = np.zeros(int(np.prod(dims)) + 1, np.int64)
-        cpu.sort_by_cell(self._cell_of, self._cell_start, self._sorted)
+        n_cells = int(np.prod(dims)) + 1
+        if getattr(self, "_cell_start", None) is None or self._cell_start.shape[0] != n_cells:
+            self._cell_start = np.zeros(n_cells, np.int64)
+            self._cell_fill = np.zeros(n_cells, np.int64)
+        cpu.sort_by_cell(self._cell_of, self._cell_start, self._cell_fill, self._sorted)
         return int(dims[0]), int(dims[1]), int(dims[2]), lo
 
     def _compute_forces(self, dt_spring: float) -> None:
@@ -765,7 +768,8 @@ class DemSystem:
                 self.position, self.velocity, self.omega, self.radius, self.inv_mass,
                 self.compliance, self.shear_compliance, self.body_id, self.body_self_contact,
                 self.active, self.bond_ptr, self.bond_partner, self.bond_count, self._cell_of,
-                self._cell_start, self._sorted, nx, ny, nz, self.plane_point, self.plane_normal, self._law,
+                self._cell_start, self._sorted, nx, ny, nz, self.plane_point, self.plane_normal,
+                self._law,
                 float(self.contact.normal_stiffness), float(self._damping),
                 float(self.contact.tangential_stiffness_ratio), float(self.contact.friction),
                 float(dt_spring), old[0], old[1], old[2], new[0], new[1], new[2],
@@ -858,6 +862,13 @@ class DemSystem:
         self.external_force[:] = 0.0
         self._assemble_loads()
         self._update_elastic_summaries()
+        if not (np.isfinite(self.position).all() and np.isfinite(self.velocity).all()):
+            bad = int(np.flatnonzero(~np.isfinite(self.position + self.velocity).all(axis=1))[0])
+            raise FloatingPointError(
+                f"DEM: non-finite state of body '{self.body_names[self.body_id[bad]]}' "
+                f"(sphere {bad}) at t = {self.time:.6g} s; time step {dt:.3g} s vs stable estimate "
+                f"{self._dt_estimate:.3g} s"
+            )
         return n_sub
 
     def compute_forces(self) -> None:

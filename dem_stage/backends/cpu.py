@@ -71,12 +71,13 @@ def compute_cell_index(position, active, origin, inv_cell, n_cx, n_cy, n_cz, cel
 
 
 @numba.njit(cache=True)
-def sort_by_cell(cell_of, cell_start, sorted_index):
+def sort_by_cell(cell_of, cell_start, cell_fill, sorted_index):
     """Counting sort of the spheres by cell (stable: ascending global id inside a cell).
 
     Args:
         cell_of: cell of each sphere or -1, shape (n,) int64.
         cell_start: output CSR offsets, shape (n_cells + 1,) int64.
+        cell_fill: scratch, shape (n_cells + 1,) int64.
         sorted_index: output sphere ids grouped by cell, shape (n,) int64 (tail unused).
     """
     cell_start[:] = 0
@@ -86,12 +87,12 @@ def sort_by_cell(cell_of, cell_start, sorted_index):
             cell_start[c + 1] += 1
     for c in range(cell_start.shape[0] - 1):
         cell_start[c + 1] += cell_start[c]
-    fill = cell_start.copy()
+    cell_fill[:] = cell_start
     for i in range(cell_of.shape[0]):
         c = cell_of[i]
         if c >= 0:
-            sorted_index[fill[c]] = i
-            fill[c] += 1
+            sorted_index[cell_fill[c]] = i
+            cell_fill[c] += 1
 
 
 @numba.njit(inline="always", cache=True)

@@ -132,3 +132,17 @@ def test_qdem_block_rests_on_plane_and_on_sphere_contact():
     assert s.position[s.body_id == 1, 2].min() > 0.0
     assert s.body_position[ball, 2] == pytest.approx(0.2354 + 0.0354 + 0.05, abs=0.01)
     assert np.abs(s.velocity).max() < 1e-2
+
+
+def test_instability_stops_with_a_diagnostic():
+    lat = box_lattice([0, 0, 0], [0.2, 0.1, 0.1], 0.05 * SQRT2)
+    probe = DemSystem(gravity=(0, 0, -9.81))
+    probe.add_qdem_body(lat, density=1000.0, youngs_modulus=1e7, poisson_ratio=0.3)
+    stable = probe.stable_dt()
+    s = DemSystem(gravity=(0, 0, -9.81), dt=30.0 * stable)
+    s.add_qdem_body(lat, density=1000.0, youngs_modulus=1e7, poisson_ratio=0.3, name="slab")
+    s.finalize()
+    s.velocity[0] = [1.0, 0.0, 0.0]
+    with pytest.raises(FloatingPointError, match="slab.*stable estimate"):
+        for _ in range(50):
+            s.advance(200 * 30.0 * stable)

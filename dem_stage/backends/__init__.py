@@ -1,0 +1,1 @@
+"""Compute backends of the DEM stage (``cpu``: numba prange shells)."""
