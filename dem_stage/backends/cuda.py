@@ -1,0 +1,613 @@
+"""CUDA backend of the DEM stage: numba-cuda shells around the scalar physics in ``*_math``.
+
+The same kernel names and signatures as ``dem_stage.backends.cpu`` for the contact step and the QDEM
+element step. Each public function launches a ``@cuda.jit`` kernel in which thread i writes only
+the rows it owns (sphere i, element e, QDEM particle k), in the summation order of the CPU loop
+(contacts sorted by partner id, element contributions through the fixed transposed index), so
+float64 results agree with the CPU backend to round-off. The contact laws, failure criteria and
+quadruple forces are the functions of ``contact_math``, ``failure_math`` and ``qdem_math``
+compiled with ``cuda.jit(device=True)``; no physics is re-written here. The interaction kernels
+use no atomics; the cell sort is a device counting sort (histogram and scatter with atomics, then a
+per-cell insertion sort by id, which restores exactly the stable order of the CPU sort).
+
+Arrays are device arrays with the CPU backend's shapes ((n, 3) rows per sphere). Importing this
+module imports ``numba.cuda``; the CPU path never imports it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+from numba import cuda, int64
+
+from .. import contact_math, failure_math, qdem_math
+
+SIMULATOR = os.environ.get("NUMBA_ENABLE_CUDASIM") == "1"
+THREADS_PER_BLOCK = 32 if SIMULATOR else 128
+SCAN_THREADS = 32 if SIMULATOR else 512
+
+_device = cuda.jit(device=True)
+normal_force = _device(contact_math.normal_force)
+tangential_stiffness = _device(contact_math.tangential_stiffness)
+tangential_damping = _device(contact_math.tangential_damping)
+coulomb_scale = _device(contact_math.coulomb_scale)
+failure_index = _device(failure_math.failure_index)
+principal_stresses = _device(failure_math.principal_stresses)
+tetra_forces = _device(qdem_math.tetra_forces)
+
+
+def _blocks(n: int, tpb: int = THREADS_PER_BLOCK) -> int:
+    return (n + tpb - 1) // tpb
+
+
+_scratch: dict[str, object] = {}
+
+
+def _buffer(name: str, size: int):
+    """A cached int64 device scratch buffer of at least ``size`` elements (for the scan)."""
+    buf = _scratch.get(name)
+    if buf is None or buf.shape[0] < size:
+        buf = cuda.device_array(max(size, 1), dtype=np.int64)
+        _scratch[name] = buf
+    return buf
+
+
+# ---- cell list ------------------------------------------------------------------------------------
+
+@cuda.jit
+def _cell_index_kernel(position, active, origin, inv_cell, n_cx, n_cy, n_cz, cell_of):
+    i = cuda.grid(1)
+    if i >= position.shape[0]:
+        return
+    if active[i] == 0:
+        cell_of[i] = -1
+        return
+    cx = min(max(int((position[i, 0] - origin[0]) * inv_cell), 0), n_cx - 1)
+    cy = min(max(int((position[i, 1] - origin[1]) * inv_cell), 0), n_cy - 1)
+    cz = min(max(int((position[i, 2] - origin[2]) * inv_cell), 0), n_cz - 1)
+    cell_of[i] = (cx * n_cy + cy) * n_cz + cz
+
+
+def compute_cell_index(position, active, origin, inv_cell, n_cx, n_cy, n_cz, cell_of) -> None:
+    """Cell of each active sphere (-1 when inactive).
+
+    Args:
+        position: sphere centres, shape (n, 3) [m].
+        active: 1 if the sphere takes part in contact, shape (n,) uint8.
+        origin: lower corner of the grid, shape (3,) [m].
+        inv_cell: 1 / cell edge [1/m].
+        n_cx, n_cy, n_cz: cells per axis.
+        cell_of: output cell index, shape (n,) int64.
+    """
+    n = position.shape[0]
+    if n:
+        _cell_index_kernel[_blocks(n), THREADS_PER_BLOCK](
+            position, active, origin, float(inv_cell), int(n_cx), int(n_cy), int(n_cz), cell_of)
+
+
+@cuda.jit
+def _zero_kernel(values):
+    i = cuda.grid(1)
+    if i < values.shape[0]:
+        values[i] = 0
+
+
+@cuda.jit
+def _histogram_kernel(cell_of, counts):
+    i = cuda.grid(1)
+    if i < cell_of.shape[0] and cell_of[i] >= 0:
+        cuda.atomic.add(counts, cell_of[i] + 1, 1)
+
+
+@cuda.jit
+def _scan_blocks_kernel(data, n, block_sums):
+    """Inclusive Hillis-Steele scan of each block of SCAN_THREADS values; block totals out."""
+    tmp = cuda.shared.array(SCAN_THREADS, int64)
+    t = cuda.threadIdx.x
+    i = cuda.blockIdx.x * SCAN_THREADS + t
+    tmp[t] = data[i] if i < n else 0
+    cuda.syncthreads()
+    offset = 1
+    while offset < SCAN_THREADS:
+        v = tmp[t - offset] if t >= offset else 0
+        cuda.syncthreads()
+        tmp[t] += v
+        cuda.syncthreads()
+        offset *= 2
+    if i < n:
+        data[i] = tmp[t]
+    if t == SCAN_THREADS - 1:
+        block_sums[cuda.blockIdx.x] = tmp[t]
+
+
+@cuda.jit
+def _add_block_offsets_kernel(data, n, block_sums):
+    b = cuda.blockIdx.x
+    i = b * SCAN_THREADS + cuda.threadIdx.x
+    if b > 0 and i < n:
+        data[i] += block_sums[b - 1]
+
+
+def _inclusive_scan(data, n: int, level: int = 0) -> None:
+    nb = _blocks(n, SCAN_THREADS)
+    sums = _buffer(f"scan{level}", nb)
+    _scan_blocks_kernel[nb, SCAN_THREADS](data, n, sums)
+    if nb > 1:
+        _inclusive_scan(sums, nb, level + 1)
+        _add_block_offsets_kernel[nb, SCAN_THREADS](data, n, sums)
+
+
+@cuda.jit
+def _copy_kernel(src, dst, n):
+    i = cuda.grid(1)
+    if i < n:
+        dst[i] = src[i]
+
+
+@cuda.jit
+def _scatter_kernel(cell_of, fill, sorted_index):
+    i = cuda.grid(1)
+    if i < cell_of.shape[0] and cell_of[i] >= 0:
+        slot = cuda.atomic.add(fill, cell_of[i], 1)
+        sorted_index[slot] = i
+
+
+@cuda.jit
+def _sort_cells_kernel(cell_start, n_cells, sorted_index):
+    """Insertion sort of each cell's entries by sphere id (the CPU sort's stable order)."""
+    c = cuda.grid(1)
+    if c >= n_cells:
+        return
+    lo = cell_start[c]
+    hi = cell_start[c + 1]
+    for k in range(lo + 1, hi):
+        v = sorted_index[k]
+        j = k - 1
+        while j >= lo and sorted_index[j] > v:
+            sorted_index[j + 1] = sorted_index[j]
+            j -= 1
+        sorted_index[j + 1] = v
+
+
+def sort_by_cell(cell_of, cell_start, cell_fill, sorted_index) -> None:
+    """Counting sort of the spheres by cell (stable: ascending global id inside a cell).
+
+    Args:
+        cell_of: cell of each sphere or -1, shape (n,) int64.
+        cell_start: output CSR offsets, shape (n_cells + 1,) int64.
+        cell_fill: scratch, shape (n_cells + 1,) int64.
+        sorted_index: output sphere ids grouped by cell, shape (n,) int64 (tail unused).
+    """
+    n = cell_of.shape[0]
+    m = cell_start.shape[0]
+    n_cells = m - 1
+    _zero_kernel[_blocks(m), THREADS_PER_BLOCK](cell_start)
+    if n == 0:
+        return
+    _histogram_kernel[_blocks(n), THREADS_PER_BLOCK](cell_of, cell_start)
+    _inclusive_scan(cell_start, m)
+    _copy_kernel[_blocks(m), THREADS_PER_BLOCK](cell_start, cell_fill, m)
+    _scatter_kernel[_blocks(n), THREADS_PER_BLOCK](cell_of, cell_fill, sorted_index)
+    _sort_cells_kernel[_blocks(n_cells), THREADS_PER_BLOCK](cell_start, n_cells, sorted_index)
+
+
+# ---- contacts -------------------------------------------------------------------------------------
+
+@cuda.jit(device=True)
+def is_bonded(i, j, bond_ptr, bond_partner, bond_count):
+    """True if spheres i and j share an intact lattice bond."""
+    for b in range(bond_ptr[i], bond_ptr[i + 1]):
+        if bond_partner[b] == j:
+            return bond_count[b] > 0
+    return False
+
+
+@cuda.jit
+def _contact_forces_kernel(
+    position, velocity, omega, radius, inv_mass, compliance, shear_compliance, body_id,
+    body_self_contact, active, bond_ptr, bond_partner, bond_count, cell_of, cell_start,
+    sorted_index, n_cx, n_cy, n_cz, plane_point, plane_normal, law, linear_stiffness, damping,
+    stiffness_ratio, friction, dt, hist_count_old, hist_partner_old, hist_xi_old, hist_count_new,
+    hist_partner_new, hist_xi_new, force, torque, overflow, max_overlap, max_overlap_partner,
+):
+    # Thread i is iteration i of the CPU prange loop; the statements are the same, in order.
+    n = position.shape[0]
+    capacity = hist_partner_new.shape[1]
+    n_planes = plane_point.shape[0]
+    i = cuda.grid(1)
+    if i >= n:
+        return
+    force[i, 0] = 0.0
+    force[i, 1] = 0.0
+    force[i, 2] = 0.0
+    torque[i, 0] = 0.0
+    torque[i, 1] = 0.0
+    torque[i, 2] = 0.0
+    overflow[i] = 0
+    max_overlap[i] = 0.0
+    max_overlap_partner[i] = 0
+    hist_count_new[i] = 0
+    if active[i] == 0:
+        return
+    xi = position[i, 0]
+    yi = position[i, 1]
+    zi = position[i, 2]
+    ri = radius[i]
+    count = 0
+    # Candidates: planes first, then neighbour cells.
+    for p in range(n_planes):
+        gap = (
+            (xi - plane_point[p, 0]) * plane_normal[p, 0]
+            + (yi - plane_point[p, 1]) * plane_normal[p, 1]
+            + (zi - plane_point[p, 2]) * plane_normal[p, 2]
+        )
+        if gap < ri and inv_mass[i] > 0.0:
+            if count < capacity:
+                hist_partner_new[i, count] = -1 - p
+                count += 1
+            else:
+                overflow[i] = 1
+    c = cell_of[i]
+    cz0 = c % n_cz
+    cy0 = (c // n_cz) % n_cy
+    cx0 = c // (n_cz * n_cy)
+    bi = body_id[i]
+    for cx in range(max(cx0 - 1, 0), min(cx0 + 2, n_cx)):
+        for cy in range(max(cy0 - 1, 0), min(cy0 + 2, n_cy)):
+            for cz in range(max(cz0 - 1, 0), min(cz0 + 2, n_cz)):
+                cell = (cx * n_cy + cy) * n_cz + cz
+                for s in range(cell_start[cell], cell_start[cell + 1]):
+                    j = sorted_index[s]
+                    if j == i:
+                        continue
+                    if inv_mass[i] + inv_mass[j] == 0.0:
+                        continue
+                    dx = position[j, 0] - xi
+                    dy = position[j, 1] - yi
+                    dz = position[j, 2] - zi
+                    reach = ri + radius[j]
+                    if dx * dx + dy * dy + dz * dz >= reach * reach:
+                        continue
+                    if body_id[j] == bi:
+                        if body_self_contact[bi] == 0:
+                            continue
+                        if is_bonded(i, j, bond_ptr, bond_partner, bond_count):
+                            continue
+                    if count < capacity:
+                        hist_partner_new[i, count] = j
+                        count += 1
+                    else:
+                        overflow[i] = 1
+    # Insertion sort by partner id: a summation order independent of cells and threads.
+    for a in range(1, count):
+        key = hist_partner_new[i, a]
+        b = a - 1
+        while b >= 0 and hist_partner_new[i, b] > key:
+            hist_partner_new[i, b + 1] = hist_partner_new[i, b]
+            b -= 1
+        hist_partner_new[i, b + 1] = key
+    hist_count_new[i] = count
+    old = 0
+    n_old = hist_count_old[i]
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    tx = 0.0
+    ty = 0.0
+    tz = 0.0
+    for a in range(count):
+        key = hist_partner_new[i, a]
+        if key < 0:
+            p = -1 - key
+            nx = -plane_normal[p, 0]
+            ny = -plane_normal[p, 1]
+            nz = -plane_normal[p, 2]
+            gap = (
+                (xi - plane_point[p, 0]) * plane_normal[p, 0]
+                + (yi - plane_point[p, 1]) * plane_normal[p, 1]
+                + (zi - plane_point[p, 2]) * plane_normal[p, 2]
+            )
+            delta = ri - gap
+            rj = math.inf
+            r_star = ri
+            e_star = 1.0 / compliance[i]
+            g_star = 1.0 / shear_compliance[i]
+            m_star = 1.0 / inv_mass[i]
+            vjx = 0.0
+            vjy = 0.0
+            vjz = 0.0
+            smaller = ri
+        else:
+            j = key
+            dx = position[j, 0] - xi
+            dy = position[j, 1] - yi
+            dz = position[j, 2] - zi
+            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+            nx = dx / dist
+            ny = dy / dist
+            nz = dz / dist
+            rj = radius[j]
+            delta = ri + rj - dist
+            r_star = ri * rj / (ri + rj)
+            e_star = 1.0 / (compliance[i] + compliance[j])
+            g_star = 1.0 / (shear_compliance[i] + shear_compliance[j])
+            m_star = 1.0 / (inv_mass[i] + inv_mass[j])
+            # Velocity of j's surface at the contact point: lever -(r_j - delta/2) n.
+            lj = -(rj - 0.5 * delta)
+            ljx = lj * nx
+            ljy = lj * ny
+            ljz = lj * nz
+            vjx = velocity[j, 0] + (omega[j, 1] * ljz - omega[j, 2] * ljy)
+            vjy = velocity[j, 1] + (omega[j, 2] * ljx - omega[j, 0] * ljz)
+            vjz = velocity[j, 2] + (omega[j, 0] * ljy - omega[j, 1] * ljx)
+            smaller = min(ri, rj)
+        if delta / smaller > max_overlap[i]:
+            max_overlap[i] = delta / smaller
+            max_overlap_partner[i] = key
+        li = ri - 0.5 * delta
+        lix = li * nx
+        liy = li * ny
+        liz = li * nz
+        vix = velocity[i, 0] + (omega[i, 1] * liz - omega[i, 2] * liy)
+        viy = velocity[i, 1] + (omega[i, 2] * lix - omega[i, 0] * liz)
+        viz = velocity[i, 2] + (omega[i, 0] * liy - omega[i, 1] * lix)
+        # Relative velocity of i's contact point with respect to j's.
+        ux = vix - vjx
+        uy = viy - vjy
+        uz = viz - vjz
+        delta_dot = ux * nx + uy * ny + uz * nz
+        f_n = normal_force(law, delta, delta_dot, e_star, r_star, m_star, linear_stiffness,
+            damping)
+        utx = ux - delta_dot * nx
+        uty = uy - delta_dot * ny
+        utz = uz - delta_dot * nz
+        # Spring from the previous evaluation (both lists sorted: a moving pointer).
+        while old < n_old and hist_partner_old[i, old] < key:
+            old += 1
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        if old < n_old and hist_partner_old[i, old] == key:
+            sx = hist_xi_old[i, old, 0]
+            sy = hist_xi_old[i, old, 1]
+            sz = hist_xi_old[i, old, 2]
+            # Rotate onto the current tangent plane, keeping the magnitude.
+            norm_old = math.sqrt(sx * sx + sy * sy + sz * sz)
+            sn = sx * nx + sy * ny + sz * nz
+            sx -= sn * nx
+            sy -= sn * ny
+            sz -= sn * nz
+            norm_new = math.sqrt(sx * sx + sy * sy + sz * sz)
+            if norm_new > 0.0:
+                scale = norm_old / norm_new
+                sx *= scale
+                sy *= scale
+                sz *= scale
+        sx += utx * dt
+        sy += uty * dt
+        sz += utz * dt
+        k_t = tangential_stiffness(law, delta, g_star, r_star, linear_stiffness,
+            stiffness_ratio)
+        c_t = tangential_damping(law, delta, k_t, m_star, damping)
+        ftx = -k_t * sx - c_t * utx
+        fty = -k_t * sy - c_t * uty
+        ftz = -k_t * sz - c_t * utz
+        ft_norm = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
+        scale = coulomb_scale(ft_norm, f_n, friction)
+        if scale < 1.0:
+            ftx *= scale
+            fty *= scale
+            ftz *= scale
+            # Sliding: the spring holds the Coulomb force.
+            if k_t > 0.0:
+                sx = -ftx / k_t
+                sy = -fty / k_t
+                sz = -ftz / k_t
+        hist_xi_new[i, a, 0] = sx
+        hist_xi_new[i, a, 1] = sy
+        hist_xi_new[i, a, 2] = sz
+        # Force on i: normal repulsion along -n plus the tangential force.
+        cfx = -f_n * nx + ftx
+        cfy = -f_n * ny + fty
+        cfz = -f_n * nz + ftz
+        fx += cfx
+        fy += cfy
+        fz += cfz
+        tx += liy * cfz - liz * cfy
+        ty += liz * cfx - lix * cfz
+        tz += lix * cfy - liy * cfx
+    force[i, 0] = fx
+    force[i, 1] = fy
+    force[i, 2] = fz
+    torque[i, 0] = tx
+    torque[i, 1] = ty
+    torque[i, 2] = tz
+
+
+def compute_contact_forces(
+    position, velocity, omega, radius, inv_mass, compliance, shear_compliance, body_id,
+    body_self_contact, active, bond_ptr, bond_partner, bond_count, cell_of, cell_start,
+    sorted_index, n_cx, n_cy, n_cz, plane_point, plane_normal, law, linear_stiffness, damping,
+    stiffness_ratio, friction, dt, hist_count_old, hist_partner_old, hist_xi_old, hist_count_new,
+    hist_partner_new, hist_xi_new, force, torque, overflow, max_overlap, max_overlap_partner,
+) -> None:
+    """Contact force and torque on every sphere from its neighbours and the walls (gather form).
+
+    Arguments, shapes and units as in ``dem_stage.backends.cpu.compute_contact_forces`` (device
+    arrays; the scalars law, n_c*, stiffness, damping, ratio, friction and dt by value).
+    """
+    n = position.shape[0]
+    if n == 0:
+        return
+    _contact_forces_kernel[_blocks(n), THREADS_PER_BLOCK](
+        position, velocity, omega, radius, inv_mass, compliance, shear_compliance, body_id,
+        body_self_contact, active, bond_ptr, bond_partner, bond_count, cell_of, cell_start,
+        sorted_index, int(n_cx), int(n_cy), int(n_cz), plane_point, plane_normal, int(law),
+        float(linear_stiffness), float(damping), float(stiffness_ratio), float(friction),
+        float(dt), hist_count_old, hist_partner_old, hist_xi_old, hist_count_new,
+        hist_partner_new, hist_xi_new, force, torque, overflow, max_overlap, max_overlap_partner,
+    )
+
+
+# ---- QDEM quadruples ------------------------------------------------------------------------------
+
+@cuda.jit
+def _element_forces_kernel(
+    position, velocity, tetrahedra, alive, dm_inv, volume, lam, mu, tau,
+    tensile_strength, compressive_strength, criterion, element_force, element_stress, failure,
+):
+    e = cuda.grid(1)
+    if e >= tetrahedra.shape[0]:
+        return
+    if alive[e] == 0:
+        for a in range(4):
+            element_force[e, a, 0] = 0.0
+            element_force[e, a, 1] = 0.0
+            element_force[e, a, 2] = 0.0
+        for a in range(6):
+            element_stress[e, a] = 0.0
+        failure[e] = 0.0
+        return
+    stress = element_stress[e]
+    tetra_forces(
+        position, velocity, tetrahedra[e], dm_inv[e], volume[e], lam[e], mu[e], tau[e],
+        element_force[e], stress,
+    )
+    if criterion[e] < 0:
+        failure[e] = 0.0
+    else:
+        s1, s2, s3 = principal_stresses(
+            stress[0], stress[1], stress[2], stress[3], stress[4], stress[5]
+        )
+        failure[e] = failure_index(
+            s1, s3, tensile_strength[e], compressive_strength[e], criterion[e]
+        )
+
+
+def compute_element_forces(
+    position, velocity, tetrahedra, alive, dm_inv, volume, lam, mu, tau,
+    tensile_strength, compressive_strength, criterion, element_force, element_stress, failure,
+) -> None:
+    """Nodal forces, Cauchy stress and failure index of every intact quadruple.
+
+    Args:
+        position, velocity: particle state, shape (n, 3) [m], [m/s].
+        tetrahedra: particle ids, shape (ne, 4) int64; alive: 1 if intact, shape (ne,) uint8.
+        dm_inv: inverse rest edge matrices, shape (ne, 3, 3) [1/m]; volume: rest volumes (ne,)
+            [m^3].
+        lam, mu: Lame constants, shape (ne,) [Pa]; tau: Kelvin-Voigt time, shape (ne,) [s].
+        tensile_strength, compressive_strength: f_t, f_c, shape (ne,) [Pa].
+        criterion: 0 Rankine, 1 Mohr-Coulomb, -1 none, shape (ne,) int64.
+        element_force: output, shape (ne, 4, 3) [N]; element_stress: output (ne, 6) [Pa];
+        failure: output failure index, shape (ne,) [-].
+    """
+    ne = tetrahedra.shape[0]
+    if ne == 0:
+        return
+    _element_forces_kernel[_blocks(ne), THREADS_PER_BLOCK](
+        position, velocity, tetrahedra, alive, dm_inv, volume, lam, mu, tau,
+        tensile_strength, compressive_strength, criterion, element_force, element_stress, failure,
+    )
+
+
+@cuda.jit
+def _gather_particle_forces_kernel(
+    particles, node_element_ptr, node_element_slot, alive, element_force, contact_force,
+    external_force, total_force,
+):
+    k = cuda.grid(1)
+    if k >= particles.shape[0]:
+        return
+    i = particles[k]
+    fx = contact_force[i, 0] + external_force[i, 0]
+    fy = contact_force[i, 1] + external_force[i, 1]
+    fz = contact_force[i, 2] + external_force[i, 2]
+    for m in range(node_element_ptr[k], node_element_ptr[k + 1]):
+        slot = node_element_slot[m]
+        e = slot // 4
+        if alive[e] == 0:
+            continue
+        a = slot - 4 * e
+        fx += element_force[e, a, 0]
+        fy += element_force[e, a, 1]
+        fz += element_force[e, a, 2]
+    total_force[i, 0] = fx
+    total_force[i, 1] = fy
+    total_force[i, 2] = fz
+
+
+def gather_particle_forces(
+    particles, node_element_ptr, node_element_slot, alive, element_force, contact_force,
+    external_force, total_force,
+) -> None:
+    """Total force on every QDEM particle: contacts + external + its quadruples (fixed order).
+
+    Args:
+        particles: ids of QDEM particles, shape (nq,) int64.
+        node_element_ptr: CSR offsets per entry of ``particles``, shape (nq + 1,) int64.
+        node_element_slot: ``4 * element + local node`` entries, int64.
+        alive: element intact flags, shape (ne,) uint8.
+        element_force: shape (ne, 4, 3) [N].
+        contact_force, external_force: shape (n, 3) [N].
+        total_force: output, shape (n, 3) [N] (rows of QDEM particles only).
+    """
+    nq = particles.shape[0]
+    if nq == 0:
+        return
+    _gather_particle_forces_kernel[_blocks(nq), THREADS_PER_BLOCK](
+        particles, node_element_ptr, node_element_slot, alive, element_force, contact_force,
+        external_force, total_force,
+    )
+
+
+@cuda.jit
+def _kick_particles_kernel(particles, fixed, total_force, mass, gravity, drag, dt_half, planar,
+                           velocity):
+    k = cuda.grid(1)
+    if k >= particles.shape[0]:
+        return
+    i = particles[k]
+    if fixed[i] == 1:
+        velocity[i, 0] = 0.0
+        velocity[i, 1] = 0.0
+        velocity[i, 2] = 0.0
+        return
+    inv_m = 1.0 / mass[i]
+    for a in range(3):
+        accel = total_force[i, a] * inv_m + gravity[a] - drag * velocity[i, a]
+        velocity[i, a] += accel * dt_half
+    if planar:
+        velocity[i, 2] = 0.0
+
+
+def kick_particles(particles, fixed, total_force, mass, gravity, drag, dt_half, planar,
+                   velocity) -> None:
+    """Half kick of QDEM particles: ``v += (F/m + g - drag v) dt/2`` (as the CPU kernel)."""
+    nq = particles.shape[0]
+    if nq:
+        _kick_particles_kernel[_blocks(nq), THREADS_PER_BLOCK](
+            particles, fixed, total_force, mass, gravity, float(drag), float(dt_half),
+            bool(planar), velocity)
+
+
+@cuda.jit
+def _drift_particles_kernel(particles, fixed, velocity, dt, position):
+    k = cuda.grid(1)
+    if k >= particles.shape[0]:
+        return
+    i = particles[k]
+    if fixed[i] == 1:
+        return
+    position[i, 0] += velocity[i, 0] * dt
+    position[i, 1] += velocity[i, 1] * dt
+    position[i, 2] += velocity[i, 2] * dt
+
+
+def drift_particles(particles, fixed, velocity, dt, position) -> None:
+    """Drift of QDEM particles: ``x += v dt`` (fixed particles stay)."""
+    nq = particles.shape[0]
+    if nq:
+        _drift_particles_kernel[_blocks(nq), THREADS_PER_BLOCK](particles, fixed, velocity,
+                                                                float(dt), position)
