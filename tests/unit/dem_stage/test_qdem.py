@@ -65,6 +65,11 @@ def test_cylinder_and_mesh_lattices(tmp_path):
     from_box = box_lattice([0, 0, 0], [0.3, 0.3, 0.3], 0.05 * SQRT2)
     assert len(from_mesh.positions) == len(from_box.positions)
     assert _volumes(from_mesh).sum() == pytest.approx(0.027, rel=1e-9)
+    # The same surface in gmsh format.
+    msh = tmp_path / "cube.msh"
+    meshio.write(msh, meshio.Mesh(v, [("triangle", tri)]), file_format="gmsh22", binary=False)
+    from_msh = mesh_lattice(str(msh), 0.05 * SQRT2)
+    assert np.allclose(np.sort(from_msh.positions, axis=0), np.sort(from_box.positions, axis=0))
 
 
 def test_element_forces_balance_and_patch_test():

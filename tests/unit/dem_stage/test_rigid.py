@@ -95,3 +95,30 @@ def test_planar_mode_keeps_bodies_in_plane():
     assert np.all(s.position[:, 2] == 0.0)
     assert np.all(s.velocity[:, 2] == 0.0)
     assert s.body_omega[0, 0] == 0.0 and s.body_omega[0, 1] == 0.0
+
+
+def test_substepping_inside_a_larger_step():
+    s = DemSystem(ContactModel(law="linear", normal_stiffness=1e5, restitution=0.5))
+    s.add_sphere([0, 0, 0.1], 0.1, density=1000.0)
+    s.add_plane([0, 0, 0], [0, 0, 1])
+    dt = s.stable_dt()
+    n = s.advance(10.5 * dt)
+    assert n == 11
+    assert s.time == pytest.approx(10.5 * dt, rel=1e-12)
+    # The sub-step honours dt = 0.2 sqrt(m / k).
+    assert dt == pytest.approx(0.2 * np.sqrt(s.body_mass[0] / 1e5), rel=1e-12)
+
+
+def test_thousands_of_bodies():
+    contact = ContactModel(law="hertz", restitution=0.4, friction=0.5, reference_speed=2.0)
+    s = DemSystem(contact)
+    s.add_plane([0, 0, 0], [0, 0, 1])
+    grid = np.stack(np.meshgrid(np.arange(12), np.arange(12), np.arange(14), indexing="ij"), -1)
+    for c in grid.reshape(-1, 3):
+        s.add_sphere(0.011 + 0.025 * c, 0.01, density=2500.0, youngs_modulus=1e8)
+    s.advance(0.1)
+    assert s.n_bodies == 2016
+    assert np.all(s.position[:, 2] > 0.0)
+    assert np.all(np.isfinite(s.body_velocity))
+    # Landed: the bottom layer touches the plane.
+    assert np.min(s.position[:, 2]) < 0.01
