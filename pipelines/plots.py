@@ -89,7 +89,44 @@ def write_plots(scn: Scenario, out_dir: Path) -> list[Path]:
         ax.grid(alpha=0.3)
         ax.set_title(f"{scn.name}: surge front")
         written.append(_save(fig, plot_dir / "front.png"))
+    snapshot = write_particle_plot(out_dir, scn.dimension, scn.vertical_axis)
+    if snapshot is not None:
+        written.append(snapshot)
     return written
+
+
+def write_particle_plot(out_dir: Path, dim: int, vertical: int) -> Path | None:
+    """``plots/particles.png``: the last snapshot, fluid coloured by pressure, solids in grey.
+
+    3-D runs are shown as a side view (x against the vertical axis).
+    """
+    import h5py
+    import numpy as np
+
+    path = out_dir / "particles.h5"
+    if not path.exists():
+        return None
+    with h5py.File(path) as f:
+        if "fluid" not in f or not len(f["fluid"]):
+            return None
+        last = sorted(f["fluid"].keys())[-1]
+        g = f["fluid"][last]
+        pos, pressure, t = g["position"][:], g["pressure"][:], float(g.attrs["time_s"])
+        sgrp = f["solid_moving"][last] if "solid_moving" in f and last in f["solid_moving"] else (
+            f["solid"] if "solid" in f else None)
+        spos = sgrp["position"][:] if sgrp is not None else np.zeros((0, 3))
+    fig, ax = plt.subplots(figsize=(8, 4))
+    size = max(0.5, 4000.0 / max(len(pos), 1) ** 0.75)
+    ax.scatter(spos[:, 0], spos[:, vertical], s=size, c="0.6", marker="s", lw=0)
+    sc = ax.scatter(pos[:, 0], pos[:, vertical], s=size, c=pressure, cmap="viridis", lw=0)
+    fig.colorbar(sc, ax=ax, label="pressure [Pa]")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]" if dim == 2 else "z [m]")
+    ax.set_title(f"t = {t:.3f} s" + ("" if dim == 2 else " (side view)"))
+    plot_dir = out_dir / "plots"
+    plot_dir.mkdir(exist_ok=True)
+    return _save(fig, plot_dir / "particles.png")
 
 
 def _save(fig, path: Path) -> Path:
