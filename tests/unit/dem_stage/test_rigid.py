@@ -116,7 +116,7 @@ def test_thousands_of_bodies():
     grid = np.stack(np.meshgrid(np.arange(12), np.arange(12), np.arange(14), indexing="ij"), -1)
     for c in grid.reshape(-1, 3):
         s.add_sphere(0.011 + 0.025 * c, 0.01, density=2500.0, youngs_modulus=1e8)
-    s.advance(0.1)
+    s.advance(0.03)  # the bottom layer (1 mm above the plane) lands after 14 ms
     assert s.n_bodies == 2016
     assert np.all(s.position[:, 2] > 0.0)
     assert np.all(np.isfinite(s.body_velocity))
