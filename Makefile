@@ -25,7 +25,7 @@ $(PY):
 
 $(STAMP): $(PY) pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet -e '.[test,gpu]'
 	@touch $(STAMP)
 
 run: $(STAMP)
@@ -33,6 +33,7 @@ run: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+	@# CUDA kernels against the CPU backend, in their own process under the numba-cuda simulator
 	NUMBA_ENABLE_CUDASIM=1 $(PY) -m pytest -q -m cuda tests/unit/gpu
 
 bench: $(STAMP)
