@@ -15,7 +15,6 @@ import numpy as np
 
 from pipelines.errors import ScenarioError
 from pipelines.scenario import Block, Scenario
-from sph_core.fluid_math import tait_density
 from sph_core.system import FluidSystem, ParticleSet, SphParameters, make_particles
 
 
@@ -114,7 +113,8 @@ def build_case(scn: Scenario, source: str = "scenario") -> Case:
     c0 = s.sound_speed_factor * scn.expected_max_speed()
     b_tait = c0 * c0 * s.rho0_kg_m3 / 7.0
     depth = top[fluid_mask] - fluid_pts[v]
-    rho = np.array([tait_density(s.rho0_kg_m3 * g * d, s.rho0_kg_m3, b_tait) for d in depth])
+    # hydrostatic start: rho = rho0 (1 + rho0 g d / B)^(1/7), the inverse Tait EOS, vectorised
+    rho = s.rho0_kg_m3 * (1.0 + s.rho0_kg_m3 * g * depth / b_tait) ** (1.0 / 7.0)
     vol = dx**dim
     fluid = make_particles(fluid_pts, volume=np.full(fluid_pts.shape[1], vol), density=rho)
     fluid.mass[:] = s.rho0_kg_m3 * vol  # mass rho0 dx^d; the hydrostatic density compresses it
