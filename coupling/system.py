@@ -103,7 +103,7 @@ class CoupledSystem:
         if not (fluid.solids_move and fluid.track_solid_forces):
             raise InputError("coupling: the fluid system needs solids_move=True and "
                              "track_solid_forces=True")
-        self.fluid = fluid
+        self.sph = fluid
         self.bodies = tuple(bodies)
         self.dem = dem
         s = fluid.solids
@@ -158,12 +158,42 @@ class CoupledSystem:
                 self.sphere_of[lo:lo + b.count] = sph
         self.wall_no_slip = bool(wall_no_slip) and fluid.params.viscosity > 0
         self._noslip_delta = np.zeros((3, ns))
-        self.time = fluid.time
         self._q0 = None if dem is None else dem.body_quaternion.copy()
         self._force_by_id = np.zeros((3, ns))
         self._position_by_id = np.zeros((3, ns))
         self._prescribe(self.time)
         self._update_kinematics(0.0)
+
+    # ---- the FluidSystem interface (so run loops treat both alike) ---------------------------
+    def __getattr__(self, name: str):
+        # only called for names CoupledSystem lacks: fluid, solids, params, time, step_count, ...
+        if name == "sph":
+            raise AttributeError(name)
+        return getattr(self.sph, name)
+
+    def __setattr__(self, name: str, value) -> None:
+        # state a run loop restores from a checkpoint lives in the fluid system
+        if name in ("time", "step_count", "fluid", "solids"):
+            setattr(self.sph, name, value)
+        else:
+            object.__setattr__(self, name, value)
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return self.sph.time
+
+    def check_health(self, density_band: tuple[float, float] = (0.5, 2.0)) -> str | None:
+        """The fluid diagnostic, or one naming a body that fluid has entered, else None."""
+        problem = self.sph.check_health(density_band)
+        if problem is not None:
+            return problem
+        leaks = self.leaks()
+        for k in np.flatnonzero(leaks):
+            return f"{leaks[k]} fluid particle(s) inside body '{self.bodies[k].name}'"
+        if self.dem is not None and not np.all(np.isfinite(self.dem.body_position)):
+            return "non-finite DEM body position"
+        return None
 
     # ---- kinematics ----------------------------------------------------------------------------
     def _prescribe(self, t: float) -> None:
@@ -179,8 +209,8 @@ class CoupledSystem:
                     b.amplitude[a], b.period, t)
 
     def _update_kinematics(self, inv_dt: float) -> None:
-        s = self.fluid.solids
-        g = self.fluid.grid
+        s = self.sph.solids
+        g = self.sph.grid
         dem_pos = self.dem.position if self.dem is not None else np.zeros((1, 3))
         dem_vel = self.dem.velocity if self.dem is not None else np.zeros((1, 3))
         backend.update_solid_kinematics(
@@ -192,7 +222,7 @@ class CoupledSystem:
     # ---- the coupled step ----------------------------------------------------------------------
     def step(self, dt_max: float | None = None) -> float:
         """One coupled step; returns dt [s]."""
-        f = self.fluid
+        f = self.sph
         dt = f.step(dt_max)
         t = f.timer
         t.start("coupling")
@@ -209,11 +239,10 @@ class CoupledSystem:
         self._prescribe(f.time)
         self._update_kinematics(1.0 / dt)
         t.stop()
-        self.time = f.time
         return dt
 
     def _noslip_kick(self, dt: float) -> None:
-        f = self.fluid
+        f = self.sph
         p = f.params
         f.sort()  # cells are stale after the drift; solids have not moved, so their order stays
         fl, s = f.fluid, f.solids
@@ -232,7 +261,7 @@ class CoupledSystem:
         )
 
     def _reduce_loads(self) -> None:
-        f = self.fluid
+        f = self.sph
         s = f.solids
         g = f.grid
         backend.scatter_by_id(s.ids, self.id0, f.solid_force, self._force_by_id)
@@ -276,12 +305,12 @@ class CoupledSystem:
 
     def wall_force(self) -> np.ndarray:
         """(3,) force of the fluid on all fixed wall particles (tag -1) in the last step [N]."""
-        s = self.fluid.solids
-        return self.fluid.solid_force[:, s.tag < 0].sum(axis=1)
+        s = self.sph.solids
+        return self.sph.solid_force[:, s.tag < 0].sum(axis=1)
 
     def total_momentum(self) -> np.ndarray:
         """(3,) momentum of the fluid and of the free DEM bodies [kg m/s]."""
-        p = self.fluid.total_momentum()
+        p = self.sph.total_momentum()
         if self.dem is not None:
             p = p + self.dem.linear_momentum()
         return p
@@ -293,7 +322,7 @@ class CoupledSystem:
         out = np.zeros(nb, dtype=np.int64)
         if shaped.size == 0:
             return out
-        f = self.fluid
+        f = self.sph
         inside = np.empty(f.fluid.count, dtype=np.int64)
         backend.count_inside_bodies(
             f.fluid.position, self.body_shape[shaped],

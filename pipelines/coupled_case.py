@@ -1,0 +1,279 @@
+"""Coupled cases: the plain case (tank, fluid, obstacles) plus bodies of solid particles.
+
+``build_coupled_case`` adds the ``[[body]]`` particles to ``pipelines.case.build_case``: fluid
+within dx/2 of a body is removed (as for obstacles), each body's particles get contiguous ids and
+``tag`` = body index, free bodies become rigid DEM clumps (one sphere of radius dx/2 per particle,
+mass and inertia of the filled cells), and the tank gets DEM contact planes. ``BodyProbeSet``
+appends body force, torque and pose columns to the scenario's probes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from coupling import BodySpec, CoupledSystem, rigid_clump_from_particles
+from dem_stage import ContactModel, DemSystem
+from pipelines.bodies import BodyConfig, CouplingConfig
+from pipelines.case import Case, build_case, lattice
+from pipelines.errors import ScenarioError
+from pipelines.probes import ProbeSet
+from pipelines.scenario import Scenario
+from sph_core.system import FluidSystem, ParticleSet, make_particles
+
+
+def is_coupled(scn: Scenario) -> bool:
+    """True when the scenario has bodies or asks for the coupled (moving-solid) step."""
+    return bool(scn.body) or scn.coupling is not None
+
+
+def _vec3(values, dim: int) -> tuple[float, float, float]:
+    out = [0.0, 0.0, 0.0]
+    for k, x in enumerate(values[:dim]):
+        out[k] = float(x)
+    return tuple(out)
+
+
+def body_particles(b: BodyConfig, dx: float, dim: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Solid particle centres (3, k) of a body, its centre (3,) and half sizes (3,) [m].
+
+    Boxes are filled on a lattice anchored at their lower corner (faces where the scenario puts
+    them); discs, cylinders and spheres on a lattice centred on the body, keeping the points
+    inside the radius.
+    """
+    if b.shape == "box":
+        lo = np.zeros(3)
+        hi = np.zeros(3)
+        lo[:dim] = b.lower_m
+        hi[:dim] = b.upper_m
+        counts = [max(1, round((hi[k] - lo[k]) / dx)) for k in range(dim)]
+        pts = lattice(lo, counts, dx)
+        half = np.zeros(3)
+        half[:dim] = 0.5 * np.array(counts) * dx
+        half[dim:] = math.inf
+        center = lo.copy()
+        center[:dim] += half[:dim]
+        return pts, center, half
+    c = np.zeros(3)
+    c[:dim] = b.center_m
+    r = b.radius_m
+    n = int(math.ceil(r / dx)) + 1
+    lo = c.copy()
+    lo[:dim] -= n * dx
+    pts = lattice(lo, [2 * n] * dim, dx)
+    d = pts - c[:, None]
+    half = np.array([r, r, r])
+    if b.shape == "cylinder" and dim == 3:
+        length = b.length_m
+        nz = max(1, round(length / dx))
+        keep = d[0] ** 2 + d[1] ** 2 < r * r
+        base = pts[:, keep]
+        layers = [base.copy() for _ in range(nz)]
+        for j, layer in enumerate(layers):
+            layer[2] = c[2] - 0.5 * nz * dx + (j + 0.5) * dx
+        pts = np.hstack(layers)
+        half[2] = 0.5 * nz * dx
+        return pts, c, half
+    keep = np.einsum("ik,ik->k", d, d) < r * r
+    if b.shape == "cylinder":
+        half[2] = math.inf
+    return pts[:, keep], c, half
+
+
+def _outside_body(pts: np.ndarray, b: BodyConfig, center, half, dim: int, pad: float) -> np.ndarray:
+    d = pts - center[:, None]
+    if b.shape == "box":
+        inside = np.ones(pts.shape[1], dtype=bool)
+        for k in range(dim):
+            inside &= np.abs(d[k]) < half[k] + pad
+        return ~inside
+    if b.shape == "cylinder":
+        rr = d[0] ** 2 + d[1] ** 2
+        inside = rr < (half[0] + pad) ** 2
+        if dim == 3:
+            inside &= np.abs(d[2]) < half[2] + pad
+        return ~inside
+    return np.einsum("ik,ik->k", d, d) >= (half[0] + pad) ** 2
+
+
+@dataclass
+class CoupledCase:
+    """A scenario with bodies turned into particles, parameters, body specs and a DEM system."""
+
+    base: Case
+    fluid: ParticleSet
+    solids: ParticleSet
+    bodies: list[BodySpec]
+    config: CouplingConfig
+
+    @property
+    def scenario(self) -> Scenario:
+        """The scenario."""
+        return self.base.scenario
+
+    @property
+    def params(self):
+        """SPH parameters."""
+        return self.base.params
+
+    @property
+    def tank_lower(self) -> np.ndarray:
+        """(3,) [m]."""
+        return self.base.tank_lower
+
+    @property
+    def tank_upper(self) -> np.ndarray:
+        """(3,) [m]."""
+        return self.base.tank_upper
+
+    def system(self, backend: str = "cpu", precision: str = "float64") -> CoupledSystem:
+        """A fresh coupled system (fluid system with moving solids, DEM for free bodies)."""
+        if backend != "cpu" or precision != "float64":
+            raise ScenarioError("scenarios with [[body]]/[coupling] run on the cpu backend in "
+                                "float64 only")
+        scn = self.scenario
+        dim = scn.dimension
+        dx = scn.sph.particle_spacing_m
+        fluid = self.fluid.copy()
+        solids = self.solids.copy()
+        fs = FluidSystem(self.params, fluid, solids, solids_move=True, track_solid_forces=True)
+        dem = None
+        specs = []
+        free = [k for k, b in enumerate(self.bodies) if b.motion == "dem"]
+        if free:
+            cfg = self.config
+            gravity = [0.0, 0.0, 0.0]
+            gravity[dim - 1] = -scn.sph.gravity_m_s2
+            contact = ContactModel(law="hertz", restitution=cfg.restitution,
+                                   friction=cfg.friction, reference_speed=cfg.reference_speed_m_s)
+            planes = cfg.tank_planes
+            dem = DemSystem(contact, gravity=gravity, planar=dim == 2,
+                            dt=None if (planes or len(free) > 1) else 1.0)
+            local = solids.ids - solids.ids.min()
+            by_id = np.zeros((3, solids.count))
+            by_id[:, local] = solids.position
+            id0 = int(solids.ids.min())
+            for b in self.bodies:
+                if b.motion != "dem":
+                    specs.append(b)
+                    continue
+                lo = b.first_id - id0
+                pts = by_id[:, lo:lo + b.count]
+                cfg_b = next(c for c in scn.body if c.name == b.name)
+                k = rigid_clump_from_particles(
+                    dem, pts, dx, dim, cfg_b.density_kg_m3, velocity=b.velocity, name=b.name,
+                    youngs_modulus=cfg.youngs_modulus_pa,
+                )
+                specs.append(replace(b, dem_body=k))
+            if planes:
+                lo, hi = self.tank_lower, self.tank_upper
+                for k in range(dim):
+                    if scn.tank.periodic and scn.tank.periodic[k]:
+                        continue
+                    n = np.zeros(3)
+                    n[k] = 1.0
+                    dem.add_plane(lo, n, name=f"tank {'xyz'[k]} min")
+                    if not (k == dim - 1 and scn.tank.open_top):
+                        dem.add_plane(hi, -n, name=f"tank {'xyz'[k]} max")
+        else:
+            specs = list(self.bodies)
+        cfg = self.config
+        return CoupledSystem(fs, specs, dem, wall_no_slip=cfg.wall_no_slip)
+
+
+def build_coupled_case(scn: Scenario, source: str = "scenario") -> CoupledCase:
+    """Particles, parameters and body specs of a scenario with ``[[body]]`` tables."""
+    base = build_case(scn, source)
+    cfg = scn.coupling or CouplingConfig()
+    dim = scn.dimension
+    dx = scn.sph.particle_spacing_m
+    params = base.params
+    if cfg.body_force_m_s2:
+        g = np.array(params.gravity) + np.array(_vec3(cfg.body_force_m_s2, dim))
+        params = replace(params, gravity=tuple(float(x) for x in g))
+    fl = base.fluid
+    keep = np.ones(fl.count, dtype=bool)
+    pieces = []
+    lo_dom = np.array(params.domain_lower)
+    hi_dom = np.array(params.domain_upper)
+    for b in scn.body:
+        pts, center, half = body_particles(b, dx, dim)
+        if pts.shape[1] == 0:
+            raise ScenarioError(f"{source}: body '{b.name}' has no particle at spacing {dx} m")
+        for k in range(dim):
+            if pts[k].min() < lo_dom[k] - 1e-9 or pts[k].max() > hi_dom[k] + 1e-9:
+                raise ScenarioError(
+                    f"{source}: body '{b.name}' reaches outside the computational domain "
+                    f"{list(lo_dom[:dim])}..{list(hi_dom[:dim])}")
+        keep &= _outside_body(fl.position, b, center, half, dim, 0.5 * dx * (1.0 - 1e-6))
+        pieces.append((b, pts, center, half))
+    if not np.any(keep):
+        raise ScenarioError(f"{source}: the bodies displace all fluid")
+    nf = int(keep.sum())
+    vol = dx**dim
+    fluid = make_particles(fl.position[:, keep], volume=fl.volume[keep], density=fl.density[keep])
+    fluid.mass[:] = fl.mass[keep]
+    walls = base.solids
+    wall_tag = np.full(walls.count, -1, dtype=np.int64)
+    bodies: list[BodySpec] = []
+    positions = [walls.position]
+    tags = [wall_tag]
+    next_id = nf + walls.count
+    if cfg.moving_walls and walls.count:
+        # the tank walls become body 0 with prescribed v = 0: same kinematics path as a piston
+        wall_tag[:] = 0
+        bodies.append(BodySpec("tank", nf, walls.count, motion="prescribed"))
+    for b, pts, center, half in pieces:
+        k = len(bodies)
+        motion = {"fixed": "fixed", "prescribed": "prescribed", "free": "dem"}[b.motion]
+        bodies.append(BodySpec(
+            b.name, next_id, pts.shape[1], motion=motion, center=tuple(center), shape=b.shape,
+            half_size=tuple(half), velocity=_vec3(b.velocity_m_s, dim),
+            amplitude=_vec3(b.amplitude_m_s, dim), period=b.period_s,
+        ))
+        positions.append(pts)
+        tags.append(np.full(pts.shape[1], k, dtype=np.int64))
+        next_id += pts.shape[1]
+    spos = np.hstack(positions)
+    ns = spos.shape[1]
+    solids = make_particles(spos, volume=np.full(ns, vol), density=np.full(ns, scn.sph.rho0_kg_m3),
+                            first_id=nf, tag=np.concatenate(tags))
+    base = replace(base, params=params)
+    return CoupledCase(base, fluid, solids, bodies, cfg)
+
+
+class BodyProbeSet:
+    """The scenario's probes followed by force, torque and pose columns of every body.
+
+    Columns per body: ``<name>_fx``, ``_fy`` (``_fz``) [N; N/m in 2-D], ``_tz`` (3-D: ``_tx``,
+    ``_ty``, ``_tz``) [N m], ``_x``, ``_y`` (``_z``) [m] of its reference point.
+    """
+
+    def __init__(self, probes: ProbeSet, bodies: list[BodySpec], dim: int) -> None:
+        self.inner = probes
+        self.bodies = bodies
+        self.dim = dim
+        axes = "xyz"[:dim]
+        torques = ("z",) if dim == 2 else tuple("xyz")
+        self._cols = [f"f{a}" for a in axes] + [f"t{a}" for a in torques] + list(axes)
+        names = list(probes.names)
+        for b in bodies:
+            if b.name == "tank":
+                continue
+            names += [f"{b.name}_{c}" for c in self._cols]
+        self.names = names
+
+    def sample(self, system: CoupledSystem) -> list[float]:
+        """Scenario probes, then body columns (loads of the last step)."""
+        values = self.inner.sample(system)
+        centers = system.body_centers()
+        tz = (2,) if self.dim == 2 else (0, 1, 2)
+        for k, b in enumerate(self.bodies):
+            if b.name == "tank":
+                continue
+            values += [float(system.body_force[k, a]) for a in range(self.dim)]
+            values += [float(system.body_torque[k, a]) for a in tz]
+            values += [float(centers[k, a]) for a in range(self.dim)]
+        return values
