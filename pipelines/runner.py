@@ -19,6 +19,7 @@ import numpy as np
 
 from pipelines.case import Case, build_case
 from pipelines.config import to_dict
+from pipelines.coupled_case import BodyProbeSet, build_coupled_case, is_coupled
 from pipelines.errors import ScenarioError
 from pipelines.output import (
     ProbeLog,
@@ -85,10 +86,15 @@ class Runner:
         self.quiet = quiet
         self.restart = restart
         self.snapshots = snapshots
-        self.case: Case = build_case(scenario, source)
+        coupled = is_coupled(scenario)  # bodies: coupled SPH-DEM step (pipelines.coupled_case)
+        if coupled and restart is not None and any(b.motion == "free" for b in scenario.body):
+            raise ScenarioError("--restart: not supported for scenarios with free bodies")
+        self.case: Case = (build_coupled_case if coupled else build_case)(scenario, source)
         self.system: FluidSystem = self.case.system(backend=backend, precision=precision)
         tl, tu = self.case.tank_lower, self.case.tank_upper
         self.probes = ProbeSet(scenario.probe, scenario.dimension, tl, tu, scenario.sph.particle_spacing_m)
+        if coupled:
+            self.probes = BodyProbeSet(self.probes, self.system.bodies, scenario.dimension)
         self.checkpoint_path = self.out_dir / "checkpoint.npz"
 
     # ---- checkpoints ----------------------------------------------------------------------------
