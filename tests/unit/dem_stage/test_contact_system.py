@@ -46,3 +46,20 @@ def test_tangential_history_survives_resorting():
     start = s.body_position[0].copy()
     s.advance(0.3)
     assert np.linalg.norm(s.body_position[0] - start) < 1e-6
+
+
+def test_contact_list_grows_beyond_its_capacity():
+    # A large sphere touched by 26 small ones: more contacts than the initial capacity of 4.
+    contact = ContactModel(law="linear", normal_stiffness=1e5, restitution=0.5, friction=0.3,
+                           history_capacity=4)
+    s = DemSystem(contact, gravity=(0, 0, 0))
+    s.add_sphere([0, 0, 0], 0.1, density=1000.0, name="big")
+    directions = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
+                           if (i, j, k) != (0, 0, 0)], float)
+    directions /= np.linalg.norm(directions, axis=1)[:, None]
+    for d in directions:
+        s.add_sphere(0.1199 * d, 0.02, density=1000.0, velocity=-0.1 * d)
+    s.advance(1e-3)
+    assert s._hist[0][1].shape[1] >= 26
+    assert s._hist[0][0][0] == 26
+    assert np.abs(s.contact_force.sum(axis=0)).max() < 1e-12 * np.abs(s.contact_force).max() * 27
