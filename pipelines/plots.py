@@ -118,7 +118,11 @@ def write_particle_plot(out_dir: Path, dim: int, vertical: int) -> Path | None:
     fig, ax = plt.subplots(figsize=(8, 4))
     size = max(0.5, 4000.0 / max(len(pos), 1) ** 0.75)
     ax.scatter(spos[:, 0], spos[:, vertical], s=size, c="0.6", marker="s", lw=0)
-    sc = ax.scatter(pos[:, 0], pos[:, vertical], s=size, c=pressure, cmap="viridis", lw=0)
+    # colour limits from the 2nd-98th percentiles: single-particle pressure spikes at a splashing
+    # front would otherwise wash out the field
+    lo, hi = (np.percentile(pressure, [2, 98]) if len(pressure) else (0.0, 1.0))
+    sc = ax.scatter(pos[:, 0], pos[:, vertical], s=size, c=pressure, cmap="viridis", lw=0,
+                    vmin=lo, vmax=max(hi, lo + 1e-9))
     fig.colorbar(sc, ax=ax, label="pressure [Pa]")
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
