@@ -2,6 +2,7 @@
 
 import csv
 import json
+import xml.etree.ElementTree as ET
 
 import h5py
 import pytest
@@ -15,6 +16,19 @@ COARSE = {
     "dam-break-3d": "0.05",
     "spheric-2": "0.05",
 }
+
+
+def check_xdmf_points_into_h5(xdmf):
+    """Every HDF DataItem of the XDMF index names an existing dataset of the declared shape."""
+    root = ET.parse(xdmf).getroot()
+    items = root.findall(".//DataItem")
+    assert items
+    with h5py.File(xdmf.with_suffix(".h5")) as f:
+        for item in items:
+            fname, dset = item.text.strip().split(":")
+            assert fname == "particles.h5"
+            dims = tuple(int(d) for d in item.attrib["Dimensions"].split())
+            assert f[dset].shape == dims, (dset, f[dset].shape, dims)
 
 
 @pytest.mark.parametrize("name", builtin_names())
@@ -34,8 +48,7 @@ def test_builtin_scenario_smoke(cli, tmp_path, name):
         header = next(csv.reader(f))
     assert header[0] == "time_s"
     assert (tmp_path / "particles.xdmf").read_text().count("<Time ") >= 2
-    with h5py.File(tmp_path / "particles.h5") as f:
-        assert len(f["fluid"]) >= 2
+    check_xdmf_points_into_h5(tmp_path / "particles.xdmf")
     assert any((tmp_path / "plots").glob("*.png"))
 
 
