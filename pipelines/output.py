@@ -196,7 +196,7 @@ class SnapshotWriter:
                 + "    </Grid>\n"
             )
         text = (
-            '<?xml version="1.0" ?>\n<Xdmf Version="2.0">\n <Domain>\n'
+            '<?xml version="1.0" ?>\n<Xdmf Version="3.0">\n <Domain>\n'
             '  <Grid Name="particles" GridType="Collection" CollectionType="Temporal">\n'
             + "".join(steps)
             + "  </Grid>\n </Domain>\n</Xdmf>\n"
