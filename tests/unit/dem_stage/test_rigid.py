@@ -120,5 +120,10 @@ def test_thousands_of_bodies():
     assert s.n_bodies == 2016
     assert np.all(s.position[:, 2] > 0.0)
     assert np.all(np.isfinite(s.body_velocity))
-    # Landed: the bottom layer touches the plane.
-    assert np.min(s.position[:, 2]) < 0.01
+    # The bottom layer has landed on the plane (free fall would be at -0.29 m/s by now and 4 mm
+    # lower); the layers above are still falling.
+    bottom = s.position[:, 2] < 0.02
+    assert bottom.sum() == 144
+    assert np.all(s.position[bottom, 2] > 0.009)
+    assert np.all(s.velocity[bottom, 2] > -0.2)
+    assert np.all(s.velocity[~bottom, 2] < -0.25)
