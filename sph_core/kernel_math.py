@@ -10,6 +10,11 @@ References:
 
 import math
 
+#: cells per kernel support: the cell grid has cells of at least 2h / SUPPORT_CELLS, and a particle's
+#: neighbours lie within SUPPORT_CELLS cells. Two (cells of h) visit 125 h^3 of candidates per
+#: particle in 3-D instead of 216 h^3 with cells of 2h.
+SUPPORT_CELLS = 2
+
 
 def wendland_c2_norm(dim: int, h: float) -> float:
     """Normalisation alpha_d of the Wendland C2 kernel: 7/(4 pi h^2) in 2-D, 21/(16 pi h^3) in 3-D."""

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sph_core import kernel_math
+from sph_core.kernel_math import SUPPORT_CELLS
 from sph_core.backends import cpu as backend
 from sph_core.errors import InputError
 
@@ -232,10 +233,11 @@ def make_particles(
 
 
 class CellGrid:
-    """Uniform cell grid with cell size >= 2h over the domain; periodic axes span one period."""
+    """Uniform grid of cells >= 2h / SUPPORT_CELLS over the domain; periodic axes span one period."""
 
     def __init__(self, params: SphParameters) -> None:
         support = 2.0 * params.h
+        cell = support / SUPPORT_CELLS
         lo = np.array(params.domain_lower, dtype=np.float64)
         hi = np.array(params.domain_upper, dtype=np.float64)
         periodic = np.array(params.periodic, dtype=np.int64)
@@ -244,11 +246,12 @@ class CellGrid:
         length = hi - lo
         axes = 3 if params.dim == 3 else 2
         for k in range(axes):
-            n[k] = max(1, int(math.floor(length[k] / support)))
-            if periodic[k] and n[k] < 3:
+            n[k] = max(1, int(math.floor(length[k] / cell * (1 + 1e-12))))
+            if periodic[k] and n[k] < 2 * SUPPORT_CELLS + 1:
+                # fewer cells would make a neighbour cell appear twice across the seam
                 raise InputError(
                     f"domain: periodic axis {'xyz'[k]} spans {length[k]:.4g} m, expected at least "
-                    f"3 kernel supports (3 x {support:.4g} m)"
+                    f"{(2 * SUPPORT_CELLS + 1) * cell:.4g} m (2.5 kernel supports)"
                 )
             inv[k] = n[k] / length[k]
         if params.dim == 2:

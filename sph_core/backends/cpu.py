@@ -7,7 +7,7 @@ keep z = 0 and one cell layer in z.
 
 Grid arguments shared by all kernels:
     grid_lo (3,) [m]: lower corner of the cell grid.
-    grid_inv_cell (3,) [1/m]: inverse cell size (cell size >= kernel support 2h).
+    grid_inv_cell (3,) [1/m]: inverse cell size (cell size >= 2h / SUPPORT_CELLS).
     grid_n (3,) int64: number of cells per axis (1 in z for 2-D).
     periodic (3,) int64: 1 where the axis is periodic (then grid spans exactly the period).
     box_len (3,) [m]: period length per axis (used for the minimum image).
@@ -18,6 +18,7 @@ import numpy as np
 from numba import njit, prange
 
 from sph_core import fluid_math, kernel_math
+from sph_core.kernel_math import SUPPORT_CELLS
 
 _jit_inline = njit(inline="always", cache=True)
 kernel_w = _jit_inline(kernel_math.wendland_c2)
@@ -50,6 +51,30 @@ def neighbour_cell(c, d, n, periodic):
     if k >= n:
         return k - n if periodic else -1
     return k
+
+
+@_jit_inline
+def x_cell_runs(cx, nx, periodic):
+    """Cells cx - R .. cx + R along x (R = SUPPORT_CELLS) as two runs [x0, x1) and [x2, x3).
+
+    Cells of one grid row are contiguous in the cell-sorted arrays, so the x neighbours of a cell
+    are one or (across a periodic seam) two contiguous particle ranges.
+    """
+    lo = cx - SUPPORT_CELLS
+    hi = cx + SUPPORT_CELLS + 1
+    if not periodic:
+        return max(lo, 0), min(hi, nx), 0, 0
+    if lo < 0:
+        return 0, hi, nx + lo, nx
+    if hi > nx:
+        return lo, nx, 0, hi - nx
+    return lo, hi, 0, 0
+
+
+@_jit_inline
+def particle_runs(cell_start, row, x0, x1, x2, x3):
+    """Particle index ranges [p0, p1) and [q0, q1) of the cell runs of one grid row."""
+    return cell_start[row + x0], cell_start[row + x1], cell_start[row + x2], cell_start[row + x3]
 
 
 @_jit_inline
@@ -156,20 +181,20 @@ def compute_solid_pressure(
         sum_rx = 0.0
         sum_ry = 0.0
         sum_rz = 0.0
-        for dz in range(-1, 2):
+        for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             kz = neighbour_cell(cz, dz, nz, periodic[2])
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
-            for dy in range(-1, 2):
+            for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 ky = neighbour_cell(cy, dy, ny, periodic[1])
                 if ky < 0:
                     continue
-                for dx in range(-1, 2):
-                    kx = neighbour_cell(cx, dx, nx, periodic[0])
-                    if kx < 0:
-                        continue
-                    c = (kz * ny + ky) * nx + kx
-                    for f in range(f_cell_start[c], f_cell_start[c + 1]):
+                row = (kz * ny + ky) * nx
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                if x1 > x0:  # always true; keeps the loop bodies at one depth
+                    p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
+                    for kk in range(p1 - p0 + q1 - q0):
+                        f = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
                         rx = min_image(xs - f_pos[0, f], box_len[0], periodic[0])
                         ry = min_image(ys - f_pos[1, f], box_len[1], periodic[1])
                         rz = min_image(zs - f_pos[2, f], box_len[2], periodic[2])
@@ -239,20 +264,20 @@ def compute_acceleration(
         ax = 0.0
         ay = 0.0
         az = 0.0
-        for dz in range(-1, 2):
+        for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             kz = neighbour_cell(cz, dz, nz, periodic[2])
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
-            for dy in range(-1, 2):
+            for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 ky = neighbour_cell(cy, dy, ny, periodic[1])
                 if ky < 0:
                     continue
-                for dx in range(-1, 2):
-                    kx = neighbour_cell(cx, dx, nx, periodic[0])
-                    if kx < 0:
-                        continue
-                    c = (kz * ny + ky) * nx + kx
-                    for b in range(f_cell_start[c], f_cell_start[c + 1]):
+                row = (kz * ny + ky) * nx
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                if x1 > x0:  # always true; keeps the loop bodies at one depth
+                    p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
+                    for kk in range(p1 - p0 + q1 - q0):
+                        b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
                         rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
                         ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
                         rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
@@ -276,7 +301,9 @@ def compute_acceleration(
                         ax += -fp * rx + fv * vx
                         ay += -fp * ry + fv * vy
                         az += -fp * rz + fv * vz
-                    for s in range(s_cell_start[c], s_cell_start[c + 1]):
+                    p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
+                    for kk in range(p1 - p0 + q1 - q0):
+                        s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
                         rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
                         ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
                         rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
@@ -338,20 +365,20 @@ def compute_density_rate(
         cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
         cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
         drho = 0.0
-        for dz in range(-1, 2):
+        for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             kz = neighbour_cell(cz, dz, nz, periodic[2])
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
-            for dy in range(-1, 2):
+            for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 ky = neighbour_cell(cy, dy, ny, periodic[1])
                 if ky < 0:
                     continue
-                for dx in range(-1, 2):
-                    kx = neighbour_cell(cx, dx, nx, periodic[0])
-                    if kx < 0:
-                        continue
-                    c = (kz * ny + ky) * nx + kx
-                    for b in range(f_cell_start[c], f_cell_start[c + 1]):
+                row = (kz * ny + ky) * nx
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                if x1 > x0:  # always true; keeps the loop bodies at one depth
+                    p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
+                    for kk in range(p1 - p0 + q1 - q0):
+                        b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
                         rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
                         ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
                         rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
@@ -369,7 +396,9 @@ def compute_density_rate(
                                 delta_coeff * (m_b / f_rho[b])
                                 * delta_sph_factor(rho_a, f_rho[b], r2, h) * fw * r2
                             )
-                    for s in range(s_cell_start[c], s_cell_start[c + 1]):
+                    p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
+                    for kk in range(p1 - p0 + q1 - q0):
+                        s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
                         rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
                         ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
                         rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
@@ -423,20 +452,20 @@ def apply_velocity_correction(
         dvx = 0.0
         dvy = 0.0
         dvz = 0.0
-        for dz in range(-1, 2):
+        for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             kz = neighbour_cell(cz, dz, nz, periodic[2])
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
-            for dy in range(-1, 2):
+            for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 ky = neighbour_cell(cy, dy, ny, periodic[1])
                 if ky < 0:
                     continue
-                for dx in range(-1, 2):
-                    kx = neighbour_cell(cx, dx, nx, periodic[0])
-                    if kx < 0:
-                        continue
-                    c = (kz * ny + ky) * nx + kx
-                    for s in range(s_cell_start[c], s_cell_start[c + 1]):
+                row = (kz * ny + ky) * nx
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                if x1 > x0:  # always true; keeps the loop bodies at one depth
+                    p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
+                    for kk in range(p1 - p0 + q1 - q0):
+                        s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
                         rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
                         ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
                         rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
@@ -496,20 +525,20 @@ def shepard_density(
         cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
         num = 0.0
         den = 0.0
-        for dz in range(-1, 2):
+        for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             kz = neighbour_cell(cz, dz, nz, periodic[2])
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
-            for dy in range(-1, 2):
+            for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 ky = neighbour_cell(cy, dy, ny, periodic[1])
                 if ky < 0:
                     continue
-                for dx in range(-1, 2):
-                    kx = neighbour_cell(cx, dx, nx, periodic[0])
-                    if kx < 0:
-                        continue
-                    c = (kz * ny + ky) * nx + kx
-                    for b in range(f_cell_start[c], f_cell_start[c + 1]):
+                row = (kz * ny + ky) * nx
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                if x1 > x0:  # always true; keeps the loop bodies at one depth
+                    p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
+                    for kk in range(p1 - p0 + q1 - q0):
+                        b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
                         rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
                         ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
                         rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
@@ -519,7 +548,9 @@ def shepard_density(
                         w = kernel_w(np.sqrt(r2), h, norm)
                         num += f_mass[b] * w
                         den += f_mass[b] / f_rho[b] * w
-                    for s in range(s_cell_start[c], s_cell_start[c + 1]):
+                    p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
+                    for kk in range(p1 - p0 + q1 - q0):
+                        s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
                         rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
                         ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
                         rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
@@ -569,20 +600,20 @@ def interpolate_fields(
         cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
         sw = 0.0
         spw = 0.0
-        for dz in range(-1, 2):
+        for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             kz = neighbour_cell(cz, dz, nz, periodic[2])
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
-            for dy in range(-1, 2):
+            for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 ky = neighbour_cell(cy, dy, ny, periodic[1])
                 if ky < 0:
                     continue
-                for dx in range(-1, 2):
-                    kx = neighbour_cell(cx, dx, nx, periodic[0])
-                    if kx < 0:
-                        continue
-                    c = (kz * ny + ky) * nx + kx
-                    for b in range(f_cell_start[c], f_cell_start[c + 1]):
+                row = (kz * ny + ky) * nx
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                if x1 > x0:  # always true; keeps the loop bodies at one depth
+                    p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
+                    for kk in range(p1 - p0 + q1 - q0):
+                        b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
                         rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
                         ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
                         rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
@@ -631,20 +662,20 @@ def compute_solid_forces(
         fx = 0.0
         fy = 0.0
         fz = 0.0
-        for dz in range(-1, 2):
+        for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             kz = neighbour_cell(cz, dz, nz, periodic[2])
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
-            for dy in range(-1, 2):
+            for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 ky = neighbour_cell(cy, dy, ny, periodic[1])
                 if ky < 0:
                     continue
-                for dx in range(-1, 2):
-                    kx = neighbour_cell(cx, dx, nx, periodic[0])
-                    if kx < 0:
-                        continue
-                    c = (kz * ny + ky) * nx + kx
-                    for f in range(f_cell_start[c], f_cell_start[c + 1]):
+                row = (kz * ny + ky) * nx
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                if x1 > x0:  # always true; keeps the loop bodies at one depth
+                    p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
+                    for kk in range(p1 - p0 + q1 - q0):
+                        f = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
                         # r and v of the pair as seen from the fluid particle (a = f, b = s)
                         rx = min_image(f_pos[0, f] - xs, box_len[0], periodic[0])
                         ry = min_image(f_pos[1, f] - ys, box_len[1], periodic[1])
@@ -698,20 +729,20 @@ def add_solid_correction_forces(
         fx = 0.0
         fy = 0.0
         fz = 0.0
-        for dz in range(-1, 2):
+        for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             kz = neighbour_cell(cz, dz, nz, periodic[2])
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
-            for dy in range(-1, 2):
+            for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 ky = neighbour_cell(cy, dy, ny, periodic[1])
                 if ky < 0:
                     continue
-                for dx in range(-1, 2):
-                    kx = neighbour_cell(cx, dx, nx, periodic[0])
-                    if kx < 0:
-                        continue
-                    c = (kz * ny + ky) * nx + kx
-                    for f in range(f_cell_start[c], f_cell_start[c + 1]):
+                row = (kz * ny + ky) * nx
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                if x1 > x0:  # always true; keeps the loop bodies at one depth
+                    p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
+                    for kk in range(p1 - p0 + q1 - q0):
+                        f = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
                         rx = min_image(f_pos[0, f] - xs, box_len[0], periodic[0])
                         ry = min_image(f_pos[1, f] - ys, box_len[1], periodic[1])
                         rz = min_image(f_pos[2, f] - zs, box_len[2], periodic[2])
@@ -744,26 +775,28 @@ def count_neighbours(f_pos, f_cell_start, s_pos, s_cell_start, grid_lo, grid_inv
         cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
         cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
         n = 0
-        for dz in range(-1, 2):
+        for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             kz = neighbour_cell(cz, dz, nz, periodic[2])
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
-            for dy in range(-1, 2):
+            for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 ky = neighbour_cell(cy, dy, ny, periodic[1])
                 if ky < 0:
                     continue
-                for dx in range(-1, 2):
-                    kx = neighbour_cell(cx, dx, nx, periodic[0])
-                    if kx < 0:
-                        continue
-                    c = (kz * ny + ky) * nx + kx
-                    for b in range(f_cell_start[c], f_cell_start[c + 1]):
+                row = (kz * ny + ky) * nx
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                if x1 > x0:  # always true; keeps the loop bodies at one depth
+                    p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
+                    for kk in range(p1 - p0 + q1 - q0):
+                        b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
                         rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
                         ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
                         rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
                         if rx * rx + ry * ry + rz * rz < support2 and b != a:
                             n += 1
-                    for s in range(s_cell_start[c], s_cell_start[c + 1]):
+                    p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
+                    for kk in range(p1 - p0 + q1 - q0):
+                        s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
                         rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
                         ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
                         rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])

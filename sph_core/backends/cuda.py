@@ -36,6 +36,7 @@ import os
 import numpy as np
 from numba import cuda, float64, int64
 
+from sph_core.kernel_math import SUPPORT_CELLS
 from sph_core import fluid_math, kernel_math
 
 #: True under the CUDA simulator (NUMBA_ENABLE_CUDASIM=1), where every thread is a Python thread.
@@ -359,15 +360,15 @@ def _solid_pressure_kernel(
     sum_rx = 0.0
     sum_ry = 0.0
     sum_rz = 0.0
-    for dz in range(-1, 2):
+    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
         kz = neighbour_cell(cz, dz, nz, periodic[2])
         if kz < 0 or (nz == 1 and dz != 0):
             continue
-        for dy in range(-1, 2):
+        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             ky = neighbour_cell(cy, dy, ny, periodic[1])
             if ky < 0:
                 continue
-            for dx in range(-1, 2):
+            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 kx = neighbour_cell(cx, dx, nx, periodic[0])
                 if kx < 0:
                     continue
@@ -449,15 +450,15 @@ def _acceleration_kernel(
     ax = 0.0
     ay = 0.0
     az = 0.0
-    for dz in range(-1, 2):
+    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
         kz = neighbour_cell(cz, dz, nz, periodic[2])
         if kz < 0 or (nz == 1 and dz != 0):
             continue
-        for dy in range(-1, 2):
+        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             ky = neighbour_cell(cy, dy, ny, periodic[1])
             if ky < 0:
                 continue
-            for dx in range(-1, 2):
+            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 kx = neighbour_cell(cx, dx, nx, periodic[0])
                 if kx < 0:
                     continue
@@ -571,15 +572,15 @@ def _density_rate_kernel(
     cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
     cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
     drho = 0.0
-    for dz in range(-1, 2):
+    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
         kz = neighbour_cell(cz, dz, nz, periodic[2])
         if kz < 0 or (nz == 1 and dz != 0):
             continue
-        for dy in range(-1, 2):
+        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             ky = neighbour_cell(cy, dy, ny, periodic[1])
             if ky < 0:
                 continue
-            for dx in range(-1, 2):
+            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 kx = neighbour_cell(cx, dx, nx, periodic[0])
                 if kx < 0:
                     continue
@@ -685,15 +686,15 @@ def _velocity_correction_kernel(
     dvx = 0.0
     dvy = 0.0
     dvz = 0.0
-    for dz in range(-1, 2):
+    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
         kz = neighbour_cell(cz, dz, nz, periodic[2])
         if kz < 0 or (nz == 1 and dz != 0):
             continue
-        for dy in range(-1, 2):
+        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             ky = neighbour_cell(cy, dy, ny, periodic[1])
             if ky < 0:
                 continue
-            for dx in range(-1, 2):
+            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 kx = neighbour_cell(cx, dx, nx, periodic[0])
                 if kx < 0:
                     continue
@@ -788,15 +789,15 @@ def _shepard_kernel(
     cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
     num = 0.0
     den = 0.0
-    for dz in range(-1, 2):
+    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
         kz = neighbour_cell(cz, dz, nz, periodic[2])
         if kz < 0 or (nz == 1 and dz != 0):
             continue
-        for dy in range(-1, 2):
+        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             ky = neighbour_cell(cy, dy, ny, periodic[1])
             if ky < 0:
                 continue
-            for dx in range(-1, 2):
+            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 kx = neighbour_cell(cx, dx, nx, periodic[0])
                 if kx < 0:
                     continue
@@ -935,15 +936,15 @@ def _interpolate_kernel(
     cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
     sw = 0.0
     spw = 0.0
-    for dz in range(-1, 2):
+    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
         kz = neighbour_cell(cz, dz, nz, periodic[2])
         if kz < 0 or (nz == 1 and dz != 0):
             continue
-        for dy in range(-1, 2):
+        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             ky = neighbour_cell(cy, dy, ny, periodic[1])
             if ky < 0:
                 continue
-            for dx in range(-1, 2):
+            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 kx = neighbour_cell(cx, dx, nx, periodic[0])
                 if kx < 0:
                     continue
@@ -1006,15 +1007,15 @@ def _solid_forces_kernel(
     fx = 0.0
     fy = 0.0
     fz = 0.0
-    for dz in range(-1, 2):
+    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
         kz = neighbour_cell(cz, dz, nz, periodic[2])
         if kz < 0 or (nz == 1 and dz != 0):
             continue
-        for dy in range(-1, 2):
+        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             ky = neighbour_cell(cy, dy, ny, periodic[1])
             if ky < 0:
                 continue
-            for dx in range(-1, 2):
+            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 kx = neighbour_cell(cx, dx, nx, periodic[0])
                 if kx < 0:
                     continue
@@ -1091,15 +1092,15 @@ def _correction_forces_kernel(
     fx = 0.0
     fy = 0.0
     fz = 0.0
-    for dz in range(-1, 2):
+    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
         kz = neighbour_cell(cz, dz, nz, periodic[2])
         if kz < 0 or (nz == 1 and dz != 0):
             continue
-        for dy in range(-1, 2):
+        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             ky = neighbour_cell(cy, dy, ny, periodic[1])
             if ky < 0:
                 continue
-            for dx in range(-1, 2):
+            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 kx = neighbour_cell(cx, dx, nx, periodic[0])
                 if kx < 0:
                     continue
