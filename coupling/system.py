@@ -315,8 +315,16 @@ class CoupledSystem:
             p = p + self.dem.linear_momentum()
         return p
 
-    def leaks(self) -> np.ndarray:
-        """(nb,) number of fluid particles whose centre is inside each body's volume."""
+    def leaks(self, margin: float | None = None) -> np.ndarray:
+        """(nb,) number of fluid particles that went through each body's surface.
+
+        A fluid particle has leaked when its centre is inside the body shrunk by ``margin``
+        (default dx/2: past the centres of the outer layer of solid particles, i.e. between or
+        behind them). A centre in the outer half-cell is fluid pressed onto the surface, which a
+        weakly compressible fluid does during impacts; ``margin=0`` counts those too.
+        """
+        if margin is None:
+            margin = 0.5 * self.sph.params.spacing
         nb = len(self.bodies)
         shaped = np.flatnonzero(self.body_shape >= 0)
         out = np.zeros(nb, dtype=np.int64)
@@ -327,7 +335,8 @@ class CoupledSystem:
         backend.count_inside_bodies(
             f.fluid.position, self.body_shape[shaped],
             np.ascontiguousarray(self.body_centers()[shaped]),
-            np.ascontiguousarray(self.body_rotations()[shaped]), self.body_half[shaped],
+            np.ascontiguousarray(self.body_rotations()[shaped]),
+            np.ascontiguousarray(self.body_half[shaped] - margin),
             f.grid.box_len, f.grid.periodic, inside,
         )
         counts = np.bincount(inside[inside >= 0], minlength=shaped.size)
