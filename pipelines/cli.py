@@ -1,7 +1,7 @@
 """The ``tsunami`` command line: list, show, run, fem-check, study.
 
-Each sub-command lives in its own module with ``register(subparsers)``; this file only assembles them
-and turns user mistakes (any stage's input error) into one line on stderr and exit code 2.
+Each sub-command lives in its own module with ``register(subparsers)``; this file only assembles
+them and turns user mistakes (any stage's input error) into one line on stderr and exit code 2.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import argparse
 import importlib
 import sys
 
-# module -> registers one or more sub-commands. Missing modules are skipped so stages can land apart.
+# module -> registers one or more sub-commands; missing modules are skipped (stages land apart).
 COMMAND_MODULES = ("pipelines.commands", "pipelines.fem_check", "pipelines.study")
 
 
@@ -48,7 +48,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted: outputs written so far are kept; resume with --restart", file=sys.stderr)
+        print("interrupted: outputs written so far are kept; resume with --restart",
+              file=sys.stderr)
         return 130
 
 

@@ -1,4 +1,4 @@
-"""TOML -> frozen dataclasses, with errors that name the file, the table, the key and the expectation.
+"""TOML -> frozen dataclasses, with errors naming the file, the table, the key and the expectation.
 
 A scenario schema is a tree of frozen dataclasses. Each field has one default and may carry
 ``metadata`` with ``help`` (text with unit), ``gt``/``ge``/``lt``/``le`` bounds and ``choices``.
@@ -38,7 +38,9 @@ def apply_overrides(data: dict[str, Any], overrides: list[str], source: str) -> 
     out = _deep_copy(data)
     for item in overrides:
         if "=" not in item:
-            raise ScenarioError(f"--set {item!r}: expected key=value, e.g. sph.particle_spacing_m=0.01")
+            raise ScenarioError(
+                f"--set {item!r}: expected key=value, e.g. sph.particle_spacing_m=0.01"
+            )
         key, raw = item.split("=", 1)
         key = key.strip()
         try:

@@ -53,7 +53,10 @@ def write_plots(scn: Scenario, out_dir: Path) -> list[Path]:
     plot_dir.mkdir(exist_ok=True)
     t = [r[0] for r in rows]
     written = []
-    kinds = {"pressure": ("pressure [Pa]", "pressure.png"), "height": ("water height [m]", "height.png")}
+    kinds = {
+        "pressure": ("pressure [Pa]", "pressure.png"),
+        "height": ("water height [m]", "height.png"),
+    }
     for kind, (label, fname) in kinds.items():
         cols = [(i + 1, p.name) for i, p in enumerate(scn.probe) if p.kind == kind]
         if not cols:

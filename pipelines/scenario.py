@@ -67,7 +67,9 @@ class Probe:
     """A probe: ``pressure`` at a point, ``height`` of water at a gauge, or surge ``front``."""
 
     name: str = ""
-    kind: str = field(default="pressure", metadata=meta("", choices=("pressure", "height", "front")))
+    kind: str = field(
+        default="pressure", metadata=meta("probe kind", choices=("pressure", "height", "front"))
+    )
     position_m: tuple[float, ...] = ()
 
 
@@ -83,7 +85,7 @@ class TimeConfig:
 
 @dataclass(frozen=True)
 class DamBreakConfig:
-    """Martin & Moyce (1952) column: width a, height n^2 a, dry floor to x = tank_length_widths a."""
+    """Martin & Moyce (1952) column: width a, height n^2 a, dry floor up to tank_length_widths a."""
 
     column_width_m: float = field(default=0.146, metadata=meta("column width a [m]", gt=0))
     column_height_m: float = field(default=0.0, metadata=meta("column height [m]; 0 = a", ge=0))
@@ -141,7 +143,8 @@ class Scenario:
                     eps = 1e-9
                     if b.lower_m[k] < tank.lower_m[k] - eps or b.upper_m[k] > tank.upper_m[k] + eps:
                         raise ScenarioError(
-                            f"{source}: key '{table}[{i}]': box {list(b.lower_m)}..{list(b.upper_m)}"
+                            f"{source}: key '{table}[{i}]': box "
+                            f"{list(b.lower_m)}..{list(b.upper_m)}"
                             f" expected inside the tank {list(tank.lower_m)}..{list(tank.upper_m)}"
                         )
         validate_bodies(self, source)

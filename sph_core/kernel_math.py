@@ -10,14 +10,14 @@ References:
 
 import math
 
-#: cells per kernel support: the cell grid has cells of at least 2h / SUPPORT_CELLS, and a particle's
+#: cells per kernel support: grid cells are at least 2h / SUPPORT_CELLS wide, so a particle's
 #: neighbours lie within SUPPORT_CELLS cells. Two (cells of h) visit 125 h^3 of candidates per
 #: particle in 3-D instead of 216 h^3 with cells of 2h.
 SUPPORT_CELLS = 2
 
 
 def wendland_c2_norm(dim: int, h: float) -> float:
-    """Normalisation alpha_d of the Wendland C2 kernel: 7/(4 pi h^2) in 2-D, 21/(16 pi h^3) in 3-D."""
+    """Normalisation alpha_d of Wendland C2: 7/(4 pi h^2) in 2-D, 21/(16 pi h^3) in 3-D."""
     if dim == 2:
         return 7.0 / (4.0 * math.pi * h * h)
     return 21.0 / (16.0 * math.pi * h * h * h)
@@ -42,7 +42,7 @@ def wendland_c2(r: float, h: float, norm: float) -> float:
 def wendland_c2_dw_dr_over_r(r: float, h: float, norm: float) -> float:
     """(dW/dr)/r of the Wendland C2 kernel, so that grad_a W_ab = value * r_ab.
 
-    dW/dr = -5 norm q (1 - q/2)^3 / h, hence (dW/dr)/r = -5 norm (1 - q/2)^3 / h^2 (finite at r = 0).
+    dW/dr = -5 norm q (1 - q/2)^3 / h, so (dW/dr)/r = -5 norm (1 - q/2)^3 / h^2, finite at r = 0.
 
     Args:
         r: distance between the two particles [m].

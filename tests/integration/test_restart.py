@@ -1,4 +1,4 @@
-"""A run stopped part-way and resumed with --restart ends bitwise where an uninterrupted run ends."""
+"""A run stopped part-way and resumed with --restart ends bitwise where an uninterrupted one ends."""
 
 import numpy as np
 
