@@ -15,6 +15,7 @@ from numba import njit, prange
 
 from coupling import coupling_math
 from sph_core.backends import cpu as sph_cpu
+from sph_core.kernel_math import SUPPORT_CELLS
 
 FIXED = 0
 PRESCRIBED = 1
@@ -226,15 +227,15 @@ def compute_noslip_delta(
         svx = 0.0
         svy = 0.0
         svz = 0.0
-        for dz in range(-1, 2):
+        for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             kz = sph_cpu.neighbour_cell(cz, dz, nz, periodic[2])
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
-            for dy in range(-1, 2):
+            for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 ky = sph_cpu.neighbour_cell(cy, dy, ny, periodic[1])
                 if ky < 0:
                     continue
-                for dx in range(-1, 2):
+                for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                     kx = sph_cpu.neighbour_cell(cx, dx, nx, periodic[0])
                     if kx < 0:
                         continue
@@ -287,15 +288,15 @@ def apply_noslip_kick(
         ax = 0.0
         ay = 0.0
         az = 0.0
-        for dz in range(-1, 2):
+        for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             kz = sph_cpu.neighbour_cell(cz, dz, nz, periodic[2])
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
-            for dy in range(-1, 2):
+            for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 ky = sph_cpu.neighbour_cell(cy, dy, ny, periodic[1])
                 if ky < 0:
                     continue
-                for dx in range(-1, 2):
+                for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                     kx = sph_cpu.neighbour_cell(cx, dx, nx, periodic[0])
                     if kx < 0:
                         continue
@@ -340,15 +341,15 @@ def add_noslip_reaction(
         cy = sph_cpu.cell_coord(ys, grid_lo[1], grid_inv_cell[1], ny)
         cz = sph_cpu.cell_coord(zs, grid_lo[2], grid_inv_cell[2], nz)
         acc = 0.0
-        for dz in range(-1, 2):
+        for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             kz = sph_cpu.neighbour_cell(cz, dz, nz, periodic[2])
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
-            for dy in range(-1, 2):
+            for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                 ky = sph_cpu.neighbour_cell(cy, dy, ny, periodic[1])
                 if ky < 0:
                     continue
-                for dx in range(-1, 2):
+                for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
                     kx = sph_cpu.neighbour_cell(cx, dx, nx, periodic[0])
                     if kx < 0:
                         continue
