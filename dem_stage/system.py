@@ -32,6 +32,46 @@ from .lattice import Lattice
 
 _MOTIONS = {"free": cpu.FREE, "fixed": cpu.FIXED, "prescribed": cpu.PRESCRIBED}
 
+#: backend names accepted by ``DemSystem``.
+BACKENDS = ("cpu", "cuda")
+
+
+def load_backend(name: str):
+    """The kernel module of backend ``name``; ``numba.cuda`` is imported only for "cuda"."""
+    if name == "cpu":
+        return cpu
+    if name == "cuda":
+        from .backends import cuda
+
+        return cuda
+    raise InputError(f"backend: expected one of {BACKENDS}, got {name!r}")
+
+
+# Arrays that never change after ``finalize``: on the GPU a host copy is kept for host-side logic.
+_STATIC = (
+    "body_motion", "body_rigid", "body_id", "radius", "mass", "body_mass", "body_inertia",
+    "body_inertia_z", "body_offset", "fixed", "compliance", "shear_compliance", "inv_mass",
+    "rigid_spheres", "qdem_particles", "body_sphere_ptr", "body_sphere", "plane_point",
+    "plane_normal", "tetrahedra", "element_volume", "element_lambda", "element_mu",
+    "element_damping_time", "element_tensile_strength", "element_compressive_strength",
+    "element_criterion", "element_body", "element_dm_inv", "node_element_ptr",
+    "node_element_slot", "bond_ptr", "bond_partner", "body_self_contact",
+)
+# State the kernels change (device-only on the GPU; ``host(name)`` copies it back).
+_STATE = (
+    "position", "velocity", "omega", "body_position", "body_quaternion", "body_momentum",
+    "body_velocity", "body_omega", "body_force", "body_torque", "external_force", "contact_force",
+    "contact_torque", "total_force", "element_force", "element_stress", "element_failure_index",
+    "element_alive", "bond_count", "active", "_cell_of", "_sorted", "_overflow", "_max_overlap",
+    "_max_overlap_partner",
+)
+# Restored when a GPU advance is repeated after a contact-list overflow.
+_SNAPSHOT = (
+    "position", "velocity", "omega", "body_position", "body_quaternion", "body_momentum",
+    "body_velocity", "body_omega", "body_force", "body_torque", "contact_force", "contact_torque",
+    "total_force", "element_force", "element_stress", "element_failure_index",
+)
+
 
 @dataclass(frozen=True)
 class ContactModel:
@@ -194,6 +234,9 @@ class DemSystem:
         initial_overlap_tolerance: largest overlap between bodies at start, relative to the smaller
             radius [-]; more is an input error.
         dt: fixed sub-step [s] overriding the estimate (None: use the estimate).
+        backend: "cpu" (numba threads) or "cuda" (numba-cuda). On "cuda" every array the kernels
+            touch lives on the device from ``finalize`` on; the attributes are device arrays, read
+            them with ``host(name)`` / ``to_host()`` and write them with ``set_host``.
     """
 
     def __init__(
@@ -205,7 +248,12 @@ class DemSystem:
         particle_damping: float = 0.0,
         initial_overlap_tolerance: float = 0.01,
         dt: float | None = None,
+        backend: str = "cpu",
     ) -> None:
+        self.kernels = load_backend(backend)
+        self.backend = backend
+        self.on_device = backend != "cpu"
+        self._host_static: dict[str, np.ndarray] = {}
         self.contact = contact if contact is not None else ContactModel()
         self.gravity = _vec3(gravity, "gravity")
         self.planar = bool(planar)
@@ -556,13 +604,13 @@ class DemSystem:
             if law == contact_math.LINEAR
             else contact_math.tsuji_alpha(e)
         )
-        cpu.update_body_spheres(
-            self.rigid_spheres, self.body_id, self.body_offset, self.body_position,
-            self.body_quaternion, self.body_velocity, self.body_omega,
-            self.position, self.velocity, self.omega,
-        )
-        self._final = True
+        self._alive_count = int(self.element_alive.sum())
+        self._gravity = self.gravity
         self._dt_estimate = self._estimate_dt()
+        if self.on_device:
+            self._move_to_device()
+        self._sync_spheres()
+        self._final = True
         self._compute_forces(0.0)
         self._check_initial_overlap()
         self._assemble_loads()
@@ -575,7 +623,30 @@ class DemSystem:
             for _ in range(2)
         ]
 
+    def _move_to_device(self) -> None:
+        """Replace every kernel array by a device copy (host copies kept for the static ones)."""
+        k = self.kernels
+        for name in _STATIC:
+            self._host_static[name] = getattr(self, name)
+            setattr(self, name, k.to_device(getattr(self, name)))
+        for name in _STATE:
+            setattr(self, name, k.to_device(getattr(self, name)))
+        self._hist = [[k.to_device(a) for a in pair] for pair in self._hist]
+        self._gravity = k.to_device(self.gravity)
+        self._overflow_seen = k.zeros(1)
+        self._status = k.zeros(9)
+        self._grid = None
+
     def _grow_history(self) -> None:
+        if self.on_device:
+            k = self.kernels
+            self._hist = [[k.to_host(a) for a in pair] for pair in self._hist]
+            self._grow_history_host()
+            self._hist = [[k.to_device(a) for a in pair] for pair in self._hist]
+            return
+        self._grow_history_host()
+
+    def _grow_history_host(self) -> None:
         old_cap = self._hist[0][1].shape[1]
         new_cap = 2 * old_cap
         grown = []
@@ -711,7 +782,56 @@ class DemSystem:
         return self._dt_fixed if self._dt_fixed is not None else self._dt_estimate
 
     # ------------------------------------------------------------------ kernels
+    def _grid_from_status(self) -> None:
+        """Cell grid of the next GPU advance from the device status (bounding box, radius).
+
+        The grid is padded by one cell on each side and kept over the sub-steps of an advance; a
+        sphere that leaves it is clamped to the edge cell, which keeps every neighbour within one
+        cell (cells are >= the largest contact reach), and contacts are evaluated in partner-id
+        order, so the result does not depend on the grid.
+        """
+        st = self._status_host
+        lo, hi, rmax = st[0:3], st[3:6], float(st[6])
+        if not (rmax > 0.0 and np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            self._grid = (1, 1, 1, np.zeros(3), 1.0)
+            return
+        cell = 2.0 * rmax
+        n_active = max(int(self._host_static["fixed"].shape[0]), 1)
+        limit = 4 * n_active + 64
+        while np.prod(np.floor((hi - lo) / cell) + 3) > limit:
+            cell *= 1.5
+        dims = (np.floor((hi - lo) / cell) + 3).astype(np.int64)
+        self._grid = (int(dims[0]), int(dims[1]), int(dims[2]), lo - cell, cell)
+
+    def _read_status(self) -> np.ndarray:
+        """One small device-to-host copy: bounding box, largest radius, non-finite, overflow."""
+        k = self.kernels
+        k.sphere_status(self.position, self.velocity, self.active, self.radius,
+                        self._overflow_seen, self._status)
+        self._status_host = k.to_host(self._status)
+        return self._status_host
+
+    def _build_cells_device(self) -> tuple[int, int, int, np.ndarray]:
+        k = self.kernels
+        if self._grid is None:
+            self._read_status()
+            self._grid_from_status()
+        nx, ny, nz, lo, cell = self._grid
+        if getattr(self, "_grid_lo", None) is None or not np.array_equal(self._grid_lo_host, lo):
+            self._grid_lo = k.to_device(lo)
+            self._grid_lo_host = lo
+        k.compute_cell_index(self.position, self.active, self._grid_lo, 1.0 / cell, nx, ny, nz,
+                             self._cell_of)
+        n_cells = nx * ny * nz + 1
+        if getattr(self, "_cell_start", None) is None or self._cell_start.shape[0] != n_cells:
+            self._cell_start = k.zeros(n_cells, np.int64)
+            self._cell_fill = k.zeros(n_cells, np.int64)
+        k.sort_by_cell(self._cell_of, self._cell_start, self._cell_fill, self._sorted)
+        return nx, ny, nz, lo
+
     def _build_cells(self) -> tuple[int, int, int, np.ndarray]:
+        if self.on_device:
+            return self._build_cells_device()
         act = self.active.astype(bool)
         if not np.any(act):
             self._cell_of[:] = -1
@@ -740,16 +860,23 @@ class DemSystem:
         cpu.sort_by_cell(self._cell_of, self._cell_start, self._cell_fill, self._sorted)
         return int(dims[0]), int(dims[1]), int(dims[2]), lo
 
-    def _compute_forces(self, dt_spring: float) -> None:
-        """Contacts (with history update) and quadruple forces at the current state."""
+    def _compute_forces(self, dt_spring: float, deferred: bool = False) -> None:
+        """Contacts (with history update) and quadruple forces at the current state.
+
+        Args:
+            dt_spring: time step of the tangential spring increment [s].
+            deferred: GPU only: do not read the overflow flags back now; ``note_overflow`` keeps
+                a device flag that ``advance`` checks once at its end (and then repeats itself).
+        """
         if self._needs_contacts:
             start = time.perf_counter()
-            self._compute_contacts(dt_spring)
+            self._compute_contacts(dt_spring, deferred)
             self.timers["contacts"] += time.perf_counter() - start
-            self.counters["contacts"] += int(self._hist[0][0].sum())
-        if len(self.tetrahedra):
+            if not self.on_device:  # a per-step device reduction is not worth a counter
+                self.counters["contacts"] += int(self._hist[0][0].sum())
+        if self.tetrahedra.shape[0]:
             start = time.perf_counter()
-            cpu.compute_element_forces(
+            self.kernels.compute_element_forces(
                 self.position, self.velocity, self.tetrahedra, self.element_alive,
                 self.element_dm_inv, self.element_volume, self.element_lambda, self.element_mu,
                 self.element_damping_time,
@@ -758,13 +885,13 @@ class DemSystem:
                 self.element_failure_index,
             )
             self.timers["quadruples"] += time.perf_counter() - start
-            self.counters["quadruples"] += int(self.element_alive.sum())
+            self.counters["quadruples"] += self._alive_count
 
-    def _compute_contacts(self, dt_spring: float) -> None:
+    def _compute_contacts(self, dt_spring: float, deferred: bool = False) -> None:
         nx, ny, nz, _ = self._build_cells()
         while True:
             old, new = self._hist[0], self._hist[1]
-            cpu.compute_contact_forces(
+            self.kernels.compute_contact_forces(
                 self.position, self.velocity, self.omega, self.radius, self.inv_mass,
                 self.compliance, self.shear_compliance, self.body_id, self.body_self_contact,
                 self.active, self.bond_ptr, self.bond_partner, self.bond_count, self._cell_of,
@@ -776,66 +903,71 @@ class DemSystem:
                 self.contact_force, self.contact_torque, self._overflow, self._max_overlap,
                 self._max_overlap_partner,
             )
-            if not np.any(self._overflow):
+            if deferred:
+                self.kernels.note_overflow(self._overflow, self._overflow_seen)
+                break
+            if not np.any(self.host("_overflow")):
                 break
             self._grow_history()
         self._hist = [new, old]
 
     def _assemble_loads(self) -> None:
         """Per-body force/torque and per-particle totals, including the current external force."""
-        cpu.reduce_body_loads(
+        self.kernels.reduce_body_loads(
             self.body_sphere_ptr, self.body_sphere, self.position, self.contact_force,
             self.contact_torque, self.external_force, self.body_position, self.body_force,
             self.body_torque,
         )
         if self.qdem_particles.size:
-            cpu.gather_particle_forces(
+            self.kernels.gather_particle_forces(
                 self.qdem_particles, self.node_element_ptr, self.node_element_slot,
                 self.element_alive, self.element_force, self.contact_force, self.external_force,
                 self.total_force,
             )
 
     def _kick(self, dt_half: float) -> None:
-        cpu.kick_bodies(
+        self.kernels.kick_bodies(
             self.body_motion, self.body_force, self.body_torque, self.body_mass, self.body_inertia,
-            self.body_inertia_z, self.gravity, dt_half, self.planar, self.body_quaternion,
+            self.body_inertia_z, self._gravity, dt_half, self.planar, self.body_quaternion,
             self.body_momentum, self.body_velocity, self.body_omega,
         )
         if self.qdem_particles.size:
-            cpu.kick_particles(
-                self.qdem_particles, self.fixed, self.total_force, self.mass, self.gravity,
+            self.kernels.kick_particles(
+                self.qdem_particles, self.fixed, self.total_force, self.mass, self._gravity,
                 self.particle_damping, dt_half, self.planar, self.velocity,
             )
 
     def _sync_spheres(self) -> None:
-        cpu.update_body_spheres(
+        self.kernels.update_body_spheres(
             self.rigid_spheres, self.body_id, self.body_offset, self.body_position,
             self.body_quaternion, self.body_velocity, self.body_omega,
             self.position, self.velocity, self.omega,
         )
 
-    def _substep(self, dt: float) -> None:
+    def _substep(self, dt: float, deferred: bool = False) -> None:
+        k = self.kernels
         if self._stale:
             # Quadruples were removed after the last evaluation: their forces must not act again.
             self._compute_forces(0.0)
             self._assemble_loads()
             self._stale = False
         self._kick(0.5 * dt)
-        cpu.drift_bodies(
+        k.drift_bodies(
             self.body_motion, self.body_inertia, dt, self.planar, self.body_position,
             self.body_quaternion, self.body_momentum, self.body_velocity, self.body_omega,
         )
         if self.qdem_particles.size:
-            cpu.drift_particles(self.qdem_particles, self.fixed, self.velocity, dt, self.position)
+            k.drift_particles(self.qdem_particles, self.fixed, self.velocity, dt, self.position)
         self._sync_spheres()
-        self._compute_forces(dt)
+        self._compute_forces(dt, deferred)
         self._assemble_loads()
         self._kick(0.5 * dt)
         self._sync_spheres()
         self.time += dt
         self.steps += 1
         if self._has_failure:
-            failed = np.flatnonzero((self.element_alive == 1) & (self.element_failure_index >= 1.0))
+            alive = self.host("element_alive")
+            failed = np.flatnonzero((alive == 1) & (self.host("element_failure_index") >= 1.0))
             if failed.size:
                 self._remove_elements(failed)
 
@@ -854,6 +986,9 @@ class DemSystem:
         dt_outer = _positive(dt_outer, "advance: dt_outer")
         n_sub = max(1, math.ceil(dt_outer / self.stable_dt() * (1.0 - 1e-12)))
         dt = dt_outer / n_sub
+        if self.on_device:
+            self._advance_device(dt, n_sub)
+            return n_sub
         if not np.all(np.isfinite(self.external_force)):
             raise InputError("external_force contains non-finite values")
         self._assemble_loads()
@@ -862,14 +997,53 @@ class DemSystem:
         self.external_force[:] = 0.0
         self._assemble_loads()
         self._update_elastic_summaries()
-        if not (np.isfinite(self.position).all() and np.isfinite(self.velocity).all()):
-            bad = int(np.flatnonzero(~np.isfinite(self.position + self.velocity).all(axis=1))[0])
+        self._check_finite(dt)
+        return n_sub
+
+    def _check_finite(self, dt: float) -> None:
+        position, velocity = self.host("position"), self.host("velocity")
+        if not (np.isfinite(position).all() and np.isfinite(velocity).all()):
+            bad = int(np.flatnonzero(~np.isfinite(position + velocity).all(axis=1))[0])
+            body_id = self.host("body_id")
             raise FloatingPointError(
-                f"DEM: non-finite state of body '{self.body_names[self.body_id[bad]]}' "
+                f"DEM: non-finite state of body '{self.body_names[body_id[bad]]}' "
                 f"(sphere {bad}) at t = {self.time:.6g} s; time step {dt:.3g} s vs stable estimate "
                 f"{self._dt_estimate:.3g} s"
             )
-        return n_sub
+
+    def _advance_device(self, dt: float, n_sub: int) -> None:
+        """GPU advance: all sub-steps on the device, one status read-back at the end.
+
+        Breakable QDEM bodies read the failure indices back after every sub-step (fracture is
+        decided on the host) and check contact overflow at once. Otherwise the overflow flag is
+        only read at the end; if a contact list overflowed, the capacity is doubled and the whole
+        advance is repeated from a device snapshot, so the result is that of the CPU backend.
+        """
+        k = self.kernels
+        deferred = not self._has_failure
+        if deferred:
+            saved = {name: k.copy(getattr(self, name)) for name in _SNAPSHOT}
+            saved_hist = [[k.copy(a) for a in pair] for pair in self._hist]
+            t0, steps0 = self.time, self.steps
+        while True:
+            k.fill_zero(self._overflow_seen)
+            self._assemble_loads()
+            for _ in range(n_sub):
+                self._substep(dt, deferred)
+            status = self._read_status()
+            if status[8] == 0.0:
+                break
+            for name, array in saved.items():
+                getattr(self, name).copy_to_device(array)
+            self._hist = [[k.copy(a) for a in pair] for pair in saved_hist]
+            self._grow_history()
+            saved_hist = [[k.copy(a) for a in pair] for pair in self._hist]
+            self.time, self.steps = t0, steps0
+        self._grid_from_status()
+        k.fill_zero(self.external_force)
+        self._assemble_loads()
+        if status[7] != 0.0:
+            self._check_finite(dt)
 
     def compute_forces(self) -> None:
         """Re-evaluate contacts, quadruple stresses and loads at the current state (no time step).
@@ -880,22 +1054,34 @@ class DemSystem:
         self.finalize()
         self._compute_forces(0.0)
         self._assemble_loads()
+        if self.on_device:
+            self._read_status()
+            self._grid_from_status()
 
     _stale = False
 
     # ------------------------------------------------------------------ fracture
     def _remove_elements(self, failed: np.ndarray) -> None:
         """Remove failed quadruples: unbond their edges and expose their particles to contact."""
-        self.element_alive[failed] = 0
+        alive, bond_count, active = (self.host(n) for n in ("element_alive", "bond_count",
+                                                            "active"))
+        tetrahedra, bond_ptr, bond_partner = (self.host(n) for n in ("tetrahedra", "bond_ptr",
+                                                                     "bond_partner"))
+        alive[failed] = 0
         pairs = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
         for e in failed:
-            t = self.tetrahedra[e]
+            t = tetrahedra[e]
             for a, b in pairs:
                 for i, j in ((t[a], t[b]), (t[b], t[a])):
-                    lo, hi = self.bond_ptr[i], self.bond_ptr[i + 1]
-                    k = lo + int(np.searchsorted(self.bond_partner[lo:hi], j))
-                    self.bond_count[k] -= 1
-        self.active[self.tetrahedra[failed].ravel()] = 1
+                    lo, hi = bond_ptr[i], bond_ptr[i + 1]
+                    k = lo + int(np.searchsorted(bond_partner[lo:hi], j))
+                    bond_count[k] -= 1
+        active[tetrahedra[failed].ravel()] = 1
+        if self.on_device:
+            self.element_alive.copy_to_device(alive)
+            self.bond_count.copy_to_device(bond_count)
+            self.active.copy_to_device(active)
+        self._alive_count = int(alive.sum())
         self.fracture_events.append((self.time, int(failed.size)))
         self._stale = True
 
@@ -907,7 +1093,7 @@ class DemSystem:
         """
         self.finalize()
         label = np.arange(self.n_spheres)
-        alive = self.tetrahedra[self.element_alive == 1]
+        alive = self.host("tetrahedra")[self.host("element_alive") == 1]
         # Label propagation: every particle takes the smallest label of its intact quadruples.
         while alive.size:
             tet_min = label[alive].min(axis=1)
@@ -921,17 +1107,19 @@ class DemSystem:
         n_quad = np.zeros(self.n_spheres, np.int64)
         if alive.size:
             np.add.at(n_quad, label[alive[:, 0]], 1)
-        for b in np.flatnonzero(self.body_rigid == 0):
-            ids = np.flatnonzero(self.body_id == b)
+        body_id, mass = self.host("body_id"), self.host("mass")
+        position, velocity = self.host("position"), self.host("velocity")
+        for b in np.flatnonzero(self.host("body_rigid") == 0):
+            ids = np.flatnonzero(body_id == b)
             for root in np.unique(label[ids]):
                 members = ids[label[ids] == root]
-                m = self.mass[members]
+                m = mass[members]
                 total = float(m.sum())
                 out.append(
                     Fragment(
                         int(b), self.body_names[b], members, total,
-                        (m[:, None] * self.position[members]).sum(axis=0) / total,
-                        (m[:, None] * self.velocity[members]).sum(axis=0) / total,
+                        (m[:, None] * position[members]).sum(axis=0) / total,
+                        (m[:, None] * velocity[members]).sum(axis=0) / total,
                         int(n_quad[root]),
                     )
                 )
@@ -939,57 +1127,122 @@ class DemSystem:
 
     # ------------------------------------------------------------------ checks and summaries
     def _check_initial_overlap(self) -> None:
-        worst = int(np.argmax(self._max_overlap))
-        if self._max_overlap[worst] > self.initial_overlap_tolerance:
-            partner = int(self._max_overlap_partner[worst])
+        max_overlap = self.host("_max_overlap")
+        body_id = self.host("body_id")
+        worst = int(np.argmax(max_overlap))
+        if max_overlap[worst] > self.initial_overlap_tolerance:
+            partner = int(self.host("_max_overlap_partner")[worst])
             other = (
                 self._planes[-1 - partner][2]
                 if partner < 0
-                else f"'{self.body_names[self.body_id[partner]]}'"
+                else f"'{self.body_names[body_id[partner]]}'"
             )
             raise InputError(
-                f"body '{self.body_names[self.body_id[worst]]}' overlaps {other} at start by "
-                f"{self._max_overlap[worst]:.3g} of the radius (tolerance "
+                f"body '{self.body_names[body_id[worst]]}' overlaps {other} at start by "
+                f"{max_overlap[worst]:.3g} of the radius (tolerance "
                 f"{self.initial_overlap_tolerance})"
             )
 
     def _update_elastic_summaries(self) -> None:
-        for b in np.flatnonzero(self.body_rigid == 0):
-            ids = np.flatnonzero(self.body_id == b)
-            m = self.mass[ids]
-            w = m[:, None] / self.body_mass[b]
-            self.body_position[b] = (w * self.position[ids]).sum(axis=0)
-            self.body_velocity[b] = (w * self.velocity[ids]).sum(axis=0)
+        if self.on_device:
+            return  # filled in by ``host`` when body_position/body_velocity are read back
+        self._elastic_summaries(self.position, self.velocity, self.body_position,
+                                self.body_velocity)
+
+    def _elastic_summaries(self, position, velocity, body_position, body_velocity) -> None:
+        """Centre of mass and mean velocity of every QDEM body into rows of the host arrays."""
+        body_rigid, body_id = self.host("body_rigid"), self.host("body_id")
+        mass, body_mass = self.host("mass"), self.host("body_mass")
+        for b in np.flatnonzero(body_rigid == 0):
+            ids = np.flatnonzero(body_id == b)
+            m = mass[ids]
+            w = m[:, None] / body_mass[b]
+            body_position[b] = (w * position[ids]).sum(axis=0)
+            body_velocity[b] = (w * velocity[ids]).sum(axis=0)
+
+    # ------------------------------------------------------------------ host access
+    def host(self, name: str) -> np.ndarray:
+        """One array on the host, e.g. ``host("position")`` (n, 3) [m].
+
+        On the CPU backend this is the array itself. On the GPU the static arrays come from a
+        cached host copy (do not modify it) and the state arrays are fresh copies; the rows of
+        QDEM bodies in ``body_position``/``body_velocity`` are their centre of mass and mean
+        velocity, as after a CPU ``advance``.
+        """
+        if not self.on_device:
+            return getattr(self, name)
+        if name in self._host_static:
+            return self._host_static[name]
+        if name in ("body_position", "body_velocity"):
+            k = self.kernels
+            pos, vel = k.to_host(self.body_position), k.to_host(self.body_velocity)
+            self._elastic_summaries(k.to_host(self.position), k.to_host(self.velocity), pos, vel)
+            return pos if name == "body_position" else vel
+        return self.kernels.to_host(getattr(self, name))
+
+    def to_host(self) -> dict[str, np.ndarray]:
+        """Every static and state array by name, on the host (copies on the GPU)."""
+        self.finalize()
+        return {name: self.host(name) for name in (*_STATIC, *_STATE)}
+
+    def set_host(self, name: str, values) -> None:
+        """Overwrite a state array from host values, e.g. ``body_velocity`` of prescribed bodies.
+
+        Args:
+            name: attribute name (one of the state arrays).
+            values: array of the attribute's shape.
+        """
+        self.finalize()
+        if name in _STATIC:
+            raise InputError(f"DemSystem.set_host: {name!r} is fixed after finalize")
+        array = getattr(self, name)
+        host = np.ascontiguousarray(np.broadcast_to(np.asarray(values, dtype=array.dtype),
+                                                    array.shape))
+        if self.on_device:
+            array.copy_to_device(host)
+        else:
+            array[...] = host
 
     def body_angular_momentum_space(self) -> np.ndarray:
         """Angular momentum of every rigid body about its centre of mass, space frame, (nb, 3)."""
         out = np.zeros((self.n_bodies, 3))
+        rigid, quaternion, omega = (self.host(n) for n in ("body_rigid", "body_quaternion",
+                                                            "body_omega"))
+        inertia = self.host("body_inertia")
         for b in range(self.n_bodies):
-            if self.body_rigid[b] == 0:
+            if rigid[b] == 0:
                 continue
-            r = quaternion_to_matrix(self.body_quaternion[b])
-            out[b] = r @ (self.body_inertia[b] * (r.T @ self.body_omega[b]))
+            r = quaternion_to_matrix(quaternion[b])
+            out[b] = r @ (inertia[b] * (r.T @ omega[b]))
         return out
 
     def kinetic_energy(self) -> float:
         """Total kinetic energy [J] (rigid: translation + rotation; QDEM: particles)."""
+        rigid, motion, quaternion, omega, body_velocity, body_mass, inertia, mass, velocity = (
+            self.host(n) for n in ("body_rigid", "body_motion", "body_quaternion", "body_omega",
+                                   "body_velocity", "body_mass", "body_inertia", "mass",
+                                   "velocity"))
         e = 0.0
         for b in range(self.n_bodies):
-            if self.body_rigid[b] == 1 and self.body_motion[b] == cpu.FREE:
-                r = quaternion_to_matrix(self.body_quaternion[b])
-                w_body = r.T @ self.body_omega[b]
-                e += 0.5 * self.body_mass[b] * float(self.body_velocity[b] @ self.body_velocity[b])
-                e += 0.5 * float(np.sum(self.body_inertia[b] * w_body**2))
-        q = self.qdem_particles
-        e += 0.5 * float(np.sum(self.mass[q] * np.sum(self.velocity[q] ** 2, axis=1)))
+            if rigid[b] == 1 and motion[b] == cpu.FREE:
+                r = quaternion_to_matrix(quaternion[b])
+                w_body = r.T @ omega[b]
+                e += 0.5 * body_mass[b] * float(body_velocity[b] @ body_velocity[b])
+                e += 0.5 * float(np.sum(inertia[b] * w_body**2))
+        q = self.host("qdem_particles")
+        e += 0.5 * float(np.sum(mass[q] * np.sum(velocity[q] ** 2, axis=1)))
         return e
 
     def linear_momentum(self) -> np.ndarray:
         """Total linear momentum of free bodies and QDEM particles, (3,) [kg m/s]."""
-        free = (self.body_rigid == 1) & (self.body_motion == cpu.FREE)
-        p = (self.body_mass[free, None] * self.body_velocity[free]).sum(axis=0)
-        q = self.qdem_particles
-        return p + (self.mass[q, None] * self.velocity[q]).sum(axis=0)
+        rigid, motion, body_mass, mass = (self.host(n) for n in ("body_rigid", "body_motion",
+                                                                 "body_mass", "mass"))
+        body_velocity = self.kernels.to_host(self.body_velocity)  # rigid rows only
+        velocity = self.host("velocity")
+        free = (rigid == 1) & (motion == cpu.FREE)
+        p = (body_mass[free, None] * body_velocity[free]).sum(axis=0)
+        q = self.host("qdem_particles")
+        return p + (mass[q, None] * velocity[q]).sum(axis=0)
 
     def add_external_force(self, spheres, forces) -> None:
         """Accumulate forces on spheres for the next ``advance``.
@@ -998,5 +1251,8 @@ class DemSystem:
             spheres: sphere ids, shape (k,); forces: shape (k, 3) [N].
         """
         self.finalize()
-        np.add.at(self.external_force, np.asarray(spheres, dtype=np.int64), np.asarray(forces,
+        external = self.host("external_force")
+        np.add.at(external, np.asarray(spheres, dtype=np.int64), np.asarray(forces,
             dtype=np.float64))
+        if self.on_device:
+            self.external_force.copy_to_device(external)

@@ -701,6 +701,31 @@ def update_body_spheres(
         omega[s, 2] = wz
 
 
+def to_device(array: np.ndarray, dtype=None) -> np.ndarray:
+    """The array itself (the CPU backend's "device" is the host); cast when ``dtype`` differs."""
+    return np.ascontiguousarray(array, dtype=dtype)
+
+
+def to_host(array: np.ndarray) -> np.ndarray:
+    """The array itself (no copy on the CPU backend)."""
+    return array
+
+
+def zeros(shape, dtype=np.float64) -> np.ndarray:
+    """An array of zeros."""
+    return np.zeros(shape, dtype=dtype)
+
+
+def copy(array: np.ndarray) -> np.ndarray:
+    """A copy of the array."""
+    return array.copy()
+
+
+def fill_zero(array: np.ndarray) -> None:
+    """Set every element to zero."""
+    array[...] = 0
+
+
 def empty_int(n: int) -> np.ndarray:
     """int64 zeros of length n (helper for callers that need typed empty arrays)."""
     return np.zeros(n, dtype=np.int64)

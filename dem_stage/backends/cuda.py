@@ -20,9 +20,9 @@ import math
 import os
 
 import numpy as np
-from numba import cuda, int64
+from numba import cuda, float64, int64
 
-from .. import contact_math, failure_math, qdem_math
+from .. import contact_math, failure_math, qdem_math, rigid_math
 
 SIMULATOR = os.environ.get("NUMBA_ENABLE_CUDASIM") == "1"
 THREADS_PER_BLOCK = 32 if SIMULATOR else 128
@@ -36,6 +36,13 @@ coulomb_scale = _device(contact_math.coulomb_scale)
 failure_index = _device(failure_math.failure_index)
 principal_stresses = _device(failure_math.principal_stresses)
 tetra_forces = _device(qdem_math.tetra_forces)
+
+
+# Body motion codes, as in the CPU backend (one per body, never per sphere).
+FREE = 0
+FIXED = 1
+PRESCRIBED = 2
+ELASTIC = 3
 
 
 def _blocks(n: int, tpb: int = THREADS_PER_BLOCK) -> int:
@@ -611,3 +618,376 @@ def drift_particles(particles, fixed, velocity, dt, position) -> None:
     if nq:
         _drift_particles_kernel[_blocks(nq), THREADS_PER_BLOCK](particles, fixed, velocity,
                                                                 float(dt), position)
+
+
+# ---- rigid bodies ---------------------------------------------------------------------------------
+
+quat_rotate = _device(rigid_math.quat_rotate)
+quat_rotate_inverse = _device(rigid_math.quat_rotate_inverse)
+quat_multiply = _device(rigid_math.quat_multiply)
+free_rotor_substep = _device(rigid_math.free_rotor_substep)
+body_angular_momentum = _device(rigid_math.body_angular_momentum)
+momentum_from_body_torque = _device(rigid_math.momentum_from_body_torque)
+rotation_quaternion = _device(rigid_math.rotation_quaternion)
+
+
+@cuda.jit
+def _reduce_body_loads_kernel(
+    body_sphere_ptr, body_sphere, position, contact_force, contact_torque, external_force,
+    body_position, body_force, body_torque,
+):
+    # One thread per body, its spheres in the CSR order of the CPU loop (gather, no atomics).
+    b = cuda.grid(1)
+    if b >= body_position.shape[0]:
+        return
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    tx = 0.0
+    ty = 0.0
+    tz = 0.0
+    for k in range(body_sphere_ptr[b], body_sphere_ptr[b + 1]):
+        s = body_sphere[k]
+        sfx = contact_force[s, 0] + external_force[s, 0]
+        sfy = contact_force[s, 1] + external_force[s, 1]
+        sfz = contact_force[s, 2] + external_force[s, 2]
+        rx = position[s, 0] - body_position[b, 0]
+        ry = position[s, 1] - body_position[b, 1]
+        rz = position[s, 2] - body_position[b, 2]
+        fx += sfx
+        fy += sfy
+        fz += sfz
+        tx += ry * sfz - rz * sfy + contact_torque[s, 0]
+        ty += rz * sfx - rx * sfz + contact_torque[s, 1]
+        tz += rx * sfy - ry * sfx + contact_torque[s, 2]
+    body_force[b, 0] = fx
+    body_force[b, 1] = fy
+    body_force[b, 2] = fz
+    body_torque[b, 0] = tx
+    body_torque[b, 1] = ty
+    body_torque[b, 2] = tz
+
+
+def reduce_body_loads(
+    body_sphere_ptr, body_sphere, position, contact_force, contact_torque, external_force,
+    body_position, body_force, body_torque,
+) -> None:
+    """Force and torque about the centre of mass of every rigid body, summed in sphere order.
+
+    ``F_g = sum_s (F_s + F_ext,s)``, ``tau_g = sum_s (x_s - x_g) x (F_s + F_ext,s) + T_s``.
+
+    Args:
+        body_sphere_ptr: CSR offsets of each body's spheres, shape (nb + 1,) int64 (empty for QDEM).
+        body_sphere: sphere ids, int64.
+        position: sphere centres, shape (n, 3) [m].
+        contact_force, contact_torque: per sphere, shape (n, 3) [N], [N m].
+        external_force: per sphere, shape (n, 3) [N] (applied at the sphere centre).
+        body_position: centres of mass, shape (nb, 3) [m].
+        body_force, body_torque: outputs, shape (nb, 3) [N], [N m].
+    """
+    nb = body_position.shape[0]
+    if nb:
+        _reduce_body_loads_kernel[_blocks(nb), THREADS_PER_BLOCK](
+            body_sphere_ptr, body_sphere, position, contact_force, contact_torque, external_force,
+            body_position, body_force, body_torque,
+        )
+
+
+@cuda.jit(device=True)
+def space_omega(q0, q1, q2, q3, p0, p1, p2, p3, ix, iy, iz):
+    """Space-frame angular velocity of a body from (q, p) and its principal moments [rad/s]."""
+    lx, ly, lz = body_angular_momentum((q0, q1, q2, q3), (p0, p1, p2, p3))
+    return quat_rotate(q0, q1, q2, q3, lx / ix, ly / iy, lz / iz)
+
+
+@cuda.jit
+def _kick_bodies_kernel(
+    motion, body_force, body_torque, mass, inertia, inertia_z, gravity, dt_half, planar,
+    quaternion, momentum, velocity, omega,
+):
+    b = cuda.grid(1)
+    if b >= motion.shape[0]:
+        return
+    if motion[b] != FREE:
+        return
+    inv_m = 1.0 / mass[b]
+    for a in range(3):
+        velocity[b, a] += (body_force[b, a] * inv_m + gravity[a]) * dt_half
+    if planar:
+        velocity[b, 2] = 0.0
+        omega[b, 0] = 0.0
+        omega[b, 1] = 0.0
+        omega[b, 2] += body_torque[b, 2] / inertia_z[b] * dt_half
+        return
+    q0 = quaternion[b, 0]
+    q1 = quaternion[b, 1]
+    q2 = quaternion[b, 2]
+    q3 = quaternion[b, 3]
+    tx, ty, tz = quat_rotate_inverse(
+        q0, q1, q2, q3, body_torque[b, 0], body_torque[b, 1], body_torque[b, 2]
+    )
+    dp = momentum_from_body_torque((q0, q1, q2, q3), tx, ty, tz)
+    for a in range(4):
+        momentum[b, a] += dt_half * dp[a]
+    wx, wy, wz = space_omega(
+        q0, q1, q2, q3, momentum[b, 0], momentum[b, 1], momentum[b, 2], momentum[b, 3],
+        inertia[b, 0], inertia[b, 1], inertia[b, 2],
+    )
+    omega[b, 0] = wx
+    omega[b, 1] = wy
+    omega[b, 2] = wz
+
+
+def kick_bodies(
+    motion, body_force, body_torque, mass, inertia, inertia_z, gravity, dt_half, planar,
+    quaternion, momentum, velocity, omega,
+) -> None:
+    """Half kick of free rigid bodies: translation and quaternion momentum.
+
+    ``v += (F/m + g) dt/2``; ``p += dt/2 * 2 S(q) (0, R^T tau)`` (Miller et al. 2002). In planar
+    mode the z force and the x, y torques are dropped and ``omega_z += tau_z / I_zz dt/2``.
+
+    Args:
+        motion: body motion code, shape (nb,) int64 (only FREE bodies are kicked).
+        body_force, body_torque: shape (nb, 3) [N], [N m] (contacts + external, no gravity).
+        mass: [kg], shape (nb,); inertia: principal moments (nb, 3) [kg m^2]; inertia_z: I_zz
+            about the COM in the space frame (nb,) [kg m^2] (planar mode); gravity: (3,)
+            [m/s^2]; dt_half [s]; planar.
+        quaternion, momentum: orientation and conjugate momentum, shape (nb, 4).
+        velocity, omega: in/out, shape (nb, 3) [m/s], [rad/s] (omega in the space frame).
+    """
+    nb = motion.shape[0]
+    if nb:
+        _kick_bodies_kernel[_blocks(nb), THREADS_PER_BLOCK](
+            motion, body_force, body_torque, mass, inertia, inertia_z, gravity, float(dt_half),
+            bool(planar), quaternion, momentum, velocity, omega,
+        )
+
+
+@cuda.jit
+def _drift_bodies_kernel(motion, inertia, dt, planar, position, quaternion, momentum, velocity,
+                         omega):
+    b = cuda.grid(1)
+    if b >= motion.shape[0]:
+        return
+    kind = motion[b]
+    if kind == FIXED or kind == ELASTIC:
+        return
+    for a in range(3):
+        position[b, a] += velocity[b, a] * dt
+    q = (quaternion[b, 0], quaternion[b, 1], quaternion[b, 2], quaternion[b, 3])
+    if kind == PRESCRIBED or planar:
+        r = rotation_quaternion(omega[b, 0], omega[b, 1], omega[b, 2], dt)
+        qr = quat_multiply(r[0], r[1], r[2], r[3], q[0], q[1], q[2], q[3])
+        norm = math.sqrt(qr[0] * qr[0] + qr[1] * qr[1] + qr[2] * qr[2] + qr[3] * qr[3])
+        for a in range(4):
+            quaternion[b, a] = qr[a] / norm
+        return
+    p = (momentum[b, 0], momentum[b, 1], momentum[b, 2], momentum[b, 3])
+    half = 0.5 * dt
+    qa, pa = free_rotor_substep(3, half, inertia[b, 2], q, p)
+    qb, pb = free_rotor_substep(2, half, inertia[b, 1], qa, pa)
+    qc, pc = free_rotor_substep(1, dt, inertia[b, 0], qb, pb)
+    qd, pd = free_rotor_substep(2, half, inertia[b, 1], qc, pc)
+    qe, pe = free_rotor_substep(3, half, inertia[b, 2], qd, pd)
+    for a in range(4):
+        quaternion[b, a] = qe[a]
+        momentum[b, a] = pe[a]
+    wx, wy, wz = space_omega(
+        qe[0], qe[1], qe[2], qe[3], pe[0], pe[1], pe[2], pe[3], inertia[b, 0], inertia[b, 1],
+        inertia[b, 2],
+    )
+    omega[b, 0] = wx
+    omega[b, 1] = wy
+    omega[b, 2] = wz
+
+
+def drift_bodies(motion, inertia, dt, planar, position, quaternion, momentum, velocity,
+                 omega) -> None:
+    """Drift of rigid bodies: ``x += v dt`` and the rotation over dt.
+
+    Free bodies rotate by the NO_SQUISH splitting R3(h/2) R2(h/2) R1(h) R2(h/2) R3(h/2) (Miller et
+    al. 2002, doi:10.1063/1.1473654), or about z in planar mode; prescribed bodies by the exact
+    rotation of their given space-frame omega; fixed and QDEM bodies do not move here.
+
+    Args:
+        motion: body motion codes, shape (nb,) int64.
+        inertia: principal moments, shape (nb, 3) [kg m^2].
+        dt: [s]; planar: rotation about z only.
+        position, quaternion, momentum, velocity, omega: body state (nb, 3|4) (in/out).
+    """
+    nb = motion.shape[0]
+    if nb:
+        _drift_bodies_kernel[_blocks(nb), THREADS_PER_BLOCK](
+            motion, inertia, float(dt), bool(planar), position, quaternion, momentum, velocity,
+            omega,
+        )
+
+
+@cuda.jit
+def _update_body_spheres_kernel(
+    rigid_spheres, body_id, body_offset, body_position, body_quaternion, body_velocity,
+    body_omega, position, velocity, omega,
+):
+    k = cuda.grid(1)
+    if k >= rigid_spheres.shape[0]:
+        return
+    s = rigid_spheres[k]
+    b = body_id[s]
+    rx, ry, rz = quat_rotate(
+        body_quaternion[b, 0], body_quaternion[b, 1], body_quaternion[b, 2],
+        body_quaternion[b, 3],
+        body_offset[s, 0], body_offset[s, 1], body_offset[s, 2],
+    )
+    wx = body_omega[b, 0]
+    wy = body_omega[b, 1]
+    wz = body_omega[b, 2]
+    position[s, 0] = body_position[b, 0] + rx
+    position[s, 1] = body_position[b, 1] + ry
+    position[s, 2] = body_position[b, 2] + rz
+    velocity[s, 0] = body_velocity[b, 0] + (wy * rz - wz * ry)
+    velocity[s, 1] = body_velocity[b, 1] + (wz * rx - wx * rz)
+    velocity[s, 2] = body_velocity[b, 2] + (wx * ry - wy * rx)
+    omega[s, 0] = wx
+    omega[s, 1] = wy
+    omega[s, 2] = wz
+
+
+def update_body_spheres(
+    rigid_spheres, body_id, body_offset, body_position, body_quaternion, body_velocity, body_omega,
+    position, velocity, omega,
+) -> None:
+    """Sphere centres and velocities of rigid bodies: ``x_s = x_g + R r_s``, ``v_s = v_g + w x r``.
+
+    Args:
+        rigid_spheres: ids of spheres in rigid bodies, shape (nr,) int64.
+        body_id: owning body of each sphere, shape (n,) int64.
+        body_offset: sphere centre in the body principal frame, shape (n, 3) [m].
+        body_position, body_quaternion, body_velocity, body_omega: body state, (nb, 3|4).
+        position, velocity, omega: outputs for the rigid spheres, shape (n, 3) [m], [m/s], [rad/s].
+    """
+    nr = rigid_spheres.shape[0]
+    if nr:
+        _update_body_spheres_kernel[_blocks(nr), THREADS_PER_BLOCK](
+            rigid_spheres, body_id, body_offset, body_position, body_quaternion, body_velocity,
+            body_omega, position, velocity, omega,
+        )
+
+
+# ---- status reductions (one block, no atomics) ----------------------------------------------------
+
+@cuda.jit
+def _sphere_status_kernel(position, velocity, active, radius, overflow_seen, status):
+    # Thread t folds spheres t, t + T, ...; then a shared-memory tree over the T partial results.
+    lo = cuda.shared.array((3, SCAN_THREADS), float64)
+    hi = cuda.shared.array((3, SCAN_THREADS), float64)
+    rmax = cuda.shared.array(SCAN_THREADS, float64)
+    bad = cuda.shared.array(SCAN_THREADS, float64)
+    t = cuda.threadIdx.x
+    for a in range(3):
+        lo[a, t] = math.inf
+        hi[a, t] = -math.inf
+    rmax[t] = 0.0
+    bad[t] = 0.0
+    for i in range(t, position.shape[0], SCAN_THREADS):
+        for a in range(3):
+            x = position[i, a]
+            v = velocity[i, a]
+            if not (math.isfinite(x) and math.isfinite(v)):
+                bad[t] = 1.0
+            if active[i] != 0:
+                lo[a, t] = min(lo[a, t], x)
+                hi[a, t] = max(hi[a, t], x)
+        if active[i] != 0:
+            rmax[t] = max(rmax[t], radius[i])
+    cuda.syncthreads()
+    width = SCAN_THREADS // 2
+    while width > 0:
+        if t < width:
+            for a in range(3):
+                lo[a, t] = min(lo[a, t], lo[a, t + width])
+                hi[a, t] = max(hi[a, t], hi[a, t + width])
+            rmax[t] = max(rmax[t], rmax[t + width])
+            bad[t] = max(bad[t], bad[t + width])
+        cuda.syncthreads()
+        width //= 2
+    if t == 0:
+        for a in range(3):
+            status[a] = lo[a, 0]
+            status[3 + a] = hi[a, 0]
+        status[6] = rmax[0]
+        status[7] = bad[0]
+        status[8] = overflow_seen[0]
+
+
+def sphere_status(position, velocity, active, radius, overflow_seen, status) -> None:
+    """Bounding box of the active spheres, non-finite flag and the overflow flag in one array.
+
+    Args:
+        position, velocity: shape (n, 3) [m], [m/s]; active: shape (n,) uint8; radius: (n,) [m].
+        overflow_seen: shape (1,) float64, 1 if any contact evaluation overflowed its capacity.
+        status: output, shape (9,): lower corner (3) [m], upper corner (3) [m], largest active
+            radius [m], 1 if any position or velocity is non-finite, the overflow flag.
+    """
+    _sphere_status_kernel[1, SCAN_THREADS](position, velocity, active, radius, overflow_seen,
+                                           status)
+
+
+@cuda.jit
+def _note_overflow_kernel(overflow, overflow_seen):
+    part = cuda.shared.array(SCAN_THREADS, float64)
+    t = cuda.threadIdx.x
+    part[t] = 0.0
+    for i in range(t, overflow.shape[0], SCAN_THREADS):
+        if overflow[i] != 0:
+            part[t] = 1.0
+    cuda.syncthreads()
+    width = SCAN_THREADS // 2
+    while width > 0:
+        if t < width:
+            part[t] = max(part[t], part[t + width])
+        cuda.syncthreads()
+        width //= 2
+    if t == 0 and part[0] > 0.0:
+        overflow_seen[0] = 1.0
+
+
+def note_overflow(overflow, overflow_seen) -> None:
+    """Set ``overflow_seen[0] = 1`` if any sphere's contact list overflowed (stays set).
+
+    Args:
+        overflow: per-sphere flags of the last contact evaluation, shape (n,) uint8.
+        overflow_seen: in/out, shape (1,) float64.
+    """
+    _note_overflow_kernel[1, SCAN_THREADS](overflow, overflow_seen)
+
+
+# ---- array management (the CPU backend has the same names) ----------------------------------------
+
+def to_device(array: np.ndarray, dtype=None):
+    """Copy a host array to the device (C-contiguous, cast to ``dtype`` when given)."""
+    return cuda.to_device(np.ascontiguousarray(array, dtype=dtype))
+
+
+def to_host(array) -> np.ndarray:
+    """Copy a device array to a new host array."""
+    return array.copy_to_host()
+
+
+def zeros(shape, dtype=np.float64):
+    """A device array of zeros."""
+    return cuda.to_device(np.zeros(shape, dtype=dtype))
+
+
+def copy(array):
+    """A device copy of a device array (no host round trip)."""
+    out = cuda.device_array(array.shape, dtype=array.dtype)
+    out.copy_to_device(array)
+    return out
+
+
+def fill_zero(array) -> None:
+    """Set every element of a device array to zero (no host round trip)."""
+    flat = array.reshape(array.size) if array.ndim > 1 else array
+    if flat.shape[0]:
+        _zero_kernel[_blocks(flat.shape[0]), THREADS_PER_BLOCK](flat)
