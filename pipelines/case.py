@@ -147,6 +147,7 @@ def build_case(scn: Scenario, source: str = "scenario") -> Case:
         shepard_interval=s.shepard_interval,
         delta_sph=s.delta_sph,
         artificial_viscosity=s.artificial_viscosity,
+        wall_no_slip=s.wall_no_slip,
         domain_lower=tuple(grid_lo),
         domain_upper=tuple(grid_hi),
         periodic=tuple(bool(periodic[k]) if k < dim else False for k in range(3)),

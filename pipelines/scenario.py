@@ -38,6 +38,9 @@ class SphConfig:
     artificial_viscosity: float = field(
         default=0.0, metadata=meta("Monaghan alpha (0 = off, as in the source method)", ge=0)
     )
+    wall_no_slip: bool = field(
+        default=True, metadata=meta("no-slip walls: viscosity sees 2 v_s - v~_s (Adami 2012)")
+    )
     gravity_m_s2: float = field(default=9.81, metadata=meta("magnitude of gravity [m/s^2]", ge=0))
 
 

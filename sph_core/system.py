@@ -59,6 +59,9 @@ class SphParameters:
         shepard_interval: steps between Shepard density re-initialisations (0 = off).
         delta_sph: delta-SPH diffusion coefficient delta (0 = off; 0.1 is usual).
         artificial_viscosity: Monaghan alpha (0 = off, the default of the source method).
+        wall_no_slip: if True, the viscous term sees each solid particle moving at 2 v_s - v~_s,
+            v~_s the fluid velocity smoothed onto it (Adami et al. 2012, eq. 22-23), so the wall
+            is no-slip at its surface; if False, at v_s (the wall slips over about h).
         domain_lower, domain_upper: (3,) bounds of the cell grid [m]; periodic axes repeat exactly.
         periodic: (3,) periodic flag per axis.
         max_dt: upper bound on the time step [s].
@@ -77,6 +80,7 @@ class SphParameters:
     shepard_interval: int = 20
     delta_sph: float = 0.0
     artificial_viscosity: float = 0.0
+    wall_no_slip: bool = True
     domain_lower: tuple[float, float, float] = (0.0, 0.0, 0.0)
     domain_upper: tuple[float, float, float] = (1.0, 1.0, 0.0)
     periodic: tuple[bool, bool, bool] = (False, False, False)
@@ -379,6 +383,7 @@ class FluidSystem:
         self._solids_sorted = False
         self.track_solid_forces = track_solid_forces
         self.solid_force = k.zeros((3, solids.count), dt)
+        self.solid_visc_velocity = k.zeros((3, solids.count), dt)  # 2 v_s - v~_s for viscosity
 
     def sort(self) -> None:
         """Cell-sort the fluid, and the solids when they move (or were never sorted)."""
@@ -392,10 +397,12 @@ class FluidSystem:
         p = self.params
         f, s = self.fluid, self.solids
         self.kernels.compute_pressure(f.density, p.rho0, p.b_tait, f.pressure)
+        if self.solid_visc_velocity.shape[1] != s.count:
+            self.solid_visc_velocity = self.kernels.zeros((3, s.count), self.dtype)
         self.kernels.compute_solid_pressure(
-            s.position, s.acceleration, f.position, f.density, f.pressure,
+            s.position, s.velocity, s.acceleration, f.position, f.velocity, f.density, f.pressure,
             self.fluid_cells.cell_start, *self.grid_args, p.h, self.norm, self.gravity,
-            p.rho0, p.b_tait, s.pressure, s.density,
+            p.rho0, p.b_tait, int(p.wall_no_slip), s.pressure, s.density, self.solid_visc_velocity,
         )
 
     def _ensure_buffers(self) -> None:
@@ -409,9 +416,9 @@ class FluidSystem:
         f, s = self.fluid, self.solids
         self.kernels.compute_acceleration(
             f.position, f.velocity, f.density, f.pressure, f.mass, self.fluid_cells.cell_start,
-            s.position, s.velocity, s.density, s.pressure, s.volume, self.solid_cells.cell_start,
-            *self.grid_args, p.h, self.norm, p.viscosity, p.artificial_viscosity,
-            p.sound_speed, self.gravity, f.acceleration,
+            s.position, s.velocity, self.solid_visc_velocity, s.density, s.pressure, s.volume,
+            self.solid_cells.cell_start, *self.grid_args, p.h, self.norm, p.viscosity,
+            p.artificial_viscosity, p.sound_speed, self.gravity, f.acceleration,
         )
 
     def compute_density_rate(self) -> None:
@@ -466,9 +473,10 @@ class FluidSystem:
         if self.solid_force.shape[1] != s.count:
             self.solid_force = self.kernels.zeros((3, s.count), self.dtype)
         self.kernels.compute_solid_forces(
-            s.position, s.velocity, s.density, s.pressure, s.volume, f.position, f.velocity,
-            f.density, f.pressure, f.mass, self.fluid_cells.cell_start, *self.grid_args, p.h,
-            self.norm, p.viscosity, p.artificial_viscosity, p.sound_speed, self.solid_force,
+            s.position, s.velocity, self.solid_visc_velocity, s.density, s.pressure, s.volume,
+            f.position, f.velocity, f.density, f.pressure, f.mass, self.fluid_cells.cell_start,
+            *self.grid_args, p.h, self.norm, p.viscosity, p.artificial_viscosity, p.sound_speed,
+            self.solid_force,
         )
 
     def _add_correction_forces(self, v_pred: np.ndarray, dt: float) -> None:

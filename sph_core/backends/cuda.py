@@ -342,9 +342,9 @@ def compute_pressure(rho, rho0, b_tait, p) -> None:
 
 @cuda.jit
 def _solid_pressure_kernel(
-    s_pos, s_acc, f_pos, f_rho, f_p, f_cell_start,
+    s_pos, s_vel, s_acc, f_pos, f_vel, f_rho, f_p, f_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len,
-    h, norm, gravity, rho0, b_tait, s_p, s_rho,
+    h, norm, gravity, rho0, b_tait, no_slip, s_p, s_rho, s_vel_visc,
 ):
     s = cuda.grid(1)
     if s >= s_pos.shape[1]:
@@ -360,6 +360,9 @@ def _solid_pressure_kernel(
     sum_rx = 0.0
     sum_ry = 0.0
     sum_rz = 0.0
+    sum_vx = 0.0
+    sum_vy = 0.0
+    sum_vz = 0.0
     for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
         kz = neighbour_cell(cz, dz, nz, periodic[2])
         if kz < 0 or (nz == 1 and dz != 0):
@@ -387,6 +390,9 @@ def _solid_pressure_kernel(
                     sum_rx += rw * rx
                     sum_ry += rw * ry
                     sum_rz += rw * rz
+                    sum_vx += f_vel[0, f] * w
+                    sum_vy += f_vel[1, f] * w
+                    sum_vz += f_vel[2, f] * w
     p = 0.0
     if sum_w > 0.0:
         p = (
@@ -399,12 +405,21 @@ def _solid_pressure_kernel(
             p = 0.0
     s_p[s] = p
     s_rho[s] = tait_density(p, rho0, b_tait)
+    # Adami et al. (2012) no-slip: the viscous term sees the wall moving at 2 v_s - v~_s
+    if no_slip != 0 and sum_w > 0.0:
+        s_vel_visc[0, s] = 2.0 * s_vel[0, s] - sum_vx / sum_w
+        s_vel_visc[1, s] = 2.0 * s_vel[1, s] - sum_vy / sum_w
+        s_vel_visc[2, s] = 2.0 * s_vel[2, s] - sum_vz / sum_w
+    else:
+        s_vel_visc[0, s] = s_vel[0, s]
+        s_vel_visc[1, s] = s_vel[1, s]
+        s_vel_visc[2, s] = s_vel[2, s]
 
 
 def compute_solid_pressure(
-    s_pos, s_acc, f_pos, f_rho, f_p, f_cell_start,
+    s_pos, s_vel, s_acc, f_pos, f_vel, f_rho, f_p, f_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len,
-    h, norm, gravity, rho0, b_tait, s_p, s_rho,
+    h, norm, gravity, rho0, b_tait, no_slip, s_p, s_rho, s_vel_visc,
 ) -> None:
     """Pressure and density of solid particles extrapolated from the fluid (Adami et al. 2012).
 
@@ -423,15 +438,16 @@ def compute_solid_pressure(
         return
     r = _real(f_pos)
     _solid_pressure_kernel[_blocks(n), THREADS_PER_BLOCK](
-        s_pos, s_acc, f_pos, f_rho, f_p, f_cell_start, grid_lo, grid_inv_cell, grid_n, periodic,
-        box_len, r(h), r(norm), gravity, r(rho0), r(b_tait), s_p, s_rho,
+        s_pos, s_vel, s_acc, f_pos, f_vel, f_rho, f_p, f_cell_start, grid_lo, grid_inv_cell,
+        grid_n, periodic, box_len, r(h), r(norm), gravity, r(rho0), r(b_tait), int(no_slip), s_p,
+        s_rho, s_vel_visc,
     )
 
 
 @cuda.jit
 def _acceleration_kernel(
     f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
-    s_pos, s_vel, s_rho, s_p, s_volume, s_cell_start,
+    s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len,
     h, norm, mu, alpha_av, c0, gravity, acc,
 ):
@@ -506,9 +522,9 @@ def _acceleration_kernel(
                         )
                     fp = m_s * pf * fw
                     fv = m_s * morris_viscous_factor(mu, mu, rho_a, rho_s, r2, h) * fw * r2
-                    ax += -fp * rx + fv * vx
-                    ay += -fp * ry + fv * vy
-                    az += -fp * rz + fv * vz
+                    ax += -fp * rx + fv * (vxa - s_vel_visc[0, s])
+                    ay += -fp * ry + fv * (vya - s_vel_visc[1, s])
+                    az += -fp * rz + fv * (vza - s_vel_visc[2, s])
     acc[0, a] = ax + gravity[0]
     acc[1, a] = ay + gravity[1]
     acc[2, a] = az + gravity[2]
@@ -516,7 +532,7 @@ def _acceleration_kernel(
 
 def compute_acceleration(
     f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
-    s_pos, s_vel, s_rho, s_p, s_volume, s_cell_start,
+    s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len,
     h, norm, mu, alpha_av, c0, gravity, acc,
 ) -> None:
@@ -547,7 +563,7 @@ def compute_acceleration(
     r = _real(f_pos)
     _acceleration_kernel[_blocks(n), THREADS_PER_BLOCK](
         f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
-        s_pos, s_vel, s_rho, s_p, s_volume, s_cell_start,
+        s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, s_cell_start,
         grid_lo, grid_inv_cell, grid_n, periodic, box_len,
         r(h), r(norm), r(mu), r(alpha_av), r(c0), gravity, acc,
     )
@@ -990,7 +1006,8 @@ def interpolate_fields(
 
 @cuda.jit
 def _solid_forces_kernel(
-    s_pos, s_vel, s_rho, s_p, s_volume, f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
+    s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, f_pos, f_vel, f_rho, f_p, f_mass,
+    f_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, mu, alpha_av, c0, force,
 ):
     s = cuda.grid(1)
@@ -1041,16 +1058,17 @@ def _solid_forces_kernel(
                     fp = m_s * pf * fw
                     fv = m_s * morris_viscous_factor(mu, mu, rho_f, rho_s, r2, h) * fw * r2
                     m_f = f_mass[f]
-                    fx -= m_f * (-fp * rx + fv * vx)
-                    fy -= m_f * (-fp * ry + fv * vy)
-                    fz -= m_f * (-fp * rz + fv * vz)
+                    fx -= m_f * (-fp * rx + fv * (f_vel[0, f] - s_vel_visc[0, s]))
+                    fy -= m_f * (-fp * ry + fv * (f_vel[1, f] - s_vel_visc[1, s]))
+                    fz -= m_f * (-fp * rz + fv * (f_vel[2, f] - s_vel_visc[2, s]))
     force[0, s] = fx
     force[1, s] = fy
     force[2, s] = fz
 
 
 def compute_solid_forces(
-    s_pos, s_vel, s_rho, s_p, s_volume, f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
+    s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, f_pos, f_vel, f_rho, f_p, f_mass,
+    f_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, mu, alpha_av, c0, force,
 ) -> None:
     """Pressure, viscous and artificial-viscosity force of the fluid on every solid particle.
@@ -1069,7 +1087,8 @@ def compute_solid_forces(
         return
     r = _real(f_pos)
     _solid_forces_kernel[_blocks(n), THREADS_PER_BLOCK](
-        s_pos, s_vel, s_rho, s_p, s_volume, f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
+        s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, f_pos, f_vel, f_rho, f_p, f_mass,
+    f_cell_start,
         grid_lo, grid_inv_cell, grid_n, periodic, box_len, r(h), r(norm), r(mu), r(alpha_av),
         r(c0), force,
     )
