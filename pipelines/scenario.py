@@ -67,11 +67,16 @@ class Block:
 
 @dataclass(frozen=True)
 class Probe:
-    """A probe: ``pressure`` at a point, ``height`` of water at a gauge, or surge ``front``."""
+    """A probe: ``pressure``, ``height``, ``front`` or ``surface`` (see ``pipelines.probes``).
+
+    ``pressure`` at a point, ``height`` of water at a gauge, surge ``front``, or ``surface``
+    pressure of the solid particles nearest a point on a body/obstacle surface.
+    """
 
     name: str = ""
     kind: str = field(
-        default="pressure", metadata=meta("probe kind", choices=("pressure", "height", "front"))
+        default="pressure",
+        metadata=meta("probe kind", choices=("pressure", "height", "front", "surface")),
     )
     position_m: tuple[float, ...] = ()
 
@@ -160,7 +165,7 @@ class Scenario:
             if pr.name in names or pr.name == "time_s":
                 raise ScenarioError(f"{source}: key 'probe[{i}].name': '{pr.name}' is used twice")
             names.add(pr.name)
-            want = {"pressure": d, "height": d - 1, "front": 0}[pr.kind]
+            want = {"pressure": d, "surface": d, "height": d - 1, "front": 0}[pr.kind]
             if len(pr.position_m) != want:
                 raise ScenarioError(
                     f"{source}: key 'probe[{i}].position_m': a {pr.kind} probe expects {want}"
