@@ -15,6 +15,13 @@ from typing import Any
 
 from pipelines.bodies import BodyConfig, CouplingConfig, validate_bodies
 from pipelines.config import apply_overrides, from_dict, meta, read_toml
+from pipelines.damage_config import (
+    FemCheckConfig,
+    StructureConfig,
+    TsunamiConfig,
+    apply_damage_tables,
+    validate_damage,
+)
 from pipelines.errors import ScenarioError
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
@@ -121,6 +128,9 @@ class Scenario:
     dam_break: DamBreakConfig | None = None
     body: list[BodyConfig] = ()  # type: ignore[assignment]  # SPH-DEM bodies (pipelines.bodies)
     coupling: CouplingConfig | None = None
+    tsunami: TsunamiConfig | None = None  # damage cases (pipelines.damage_config)
+    structure: StructureConfig | None = None
+    fem: FemCheckConfig | None = None
 
     def validate(self, source: str) -> None:
         """Geometry checks that need the whole scenario; errors name file, key and expectation."""
@@ -156,6 +166,7 @@ class Scenario:
                             f" expected inside the tank {list(tank.lower_m)}..{list(tank.upper_m)}"
                         )
         validate_bodies(self, source)
+        validate_damage(self, source)
         if not self.fluid:
             raise ScenarioError(f"{source}: expected at least one [[fluid]] block")
         names = set()
@@ -243,6 +254,8 @@ def load_scenario(name_or_path: str, overrides: list[str] | None = None) -> Scen
     data.setdefault("name", Path(source).stem)
     if "dam_break" in data:
         data = _apply_dam_break(data, source)
+    if "tsunami" in data or "structure" in data:
+        data = apply_damage_tables(data, source)
     return from_dict(Scenario, data, source)
 
 
