@@ -110,6 +110,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"  ParaView: {out}/particles.xdmf")
     for p in plots:
         print(f"  plot    : {p}")
+    damage = Path(out) / "damage.json"
+    if damage.is_file():  # damage cases (pipelines.damage)
+        import json
+
+        from pipelines.damage import summary_lines
+
+        print(f"  damage  : {damage}")
+        for line in summary_lines(json.loads(damage.read_text())):
+            print(line)
     if result.message:
         print(f"  note    : {result.message}")
     return 0 if result.status.startswith(("completed", "stopped")) else 3

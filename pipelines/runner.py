@@ -20,6 +20,7 @@ import numpy as np
 from pipelines.case import Case, build_case
 from pipelines.config import to_dict
 from pipelines.coupled_case import BodyProbeSet, build_coupled_case, is_coupled
+from pipelines.damage import DamageMonitor, DamageProbeSet, needs_monitor
 from pipelines.errors import ScenarioError
 from pipelines.output import (
     ProbeLog,
@@ -95,6 +96,10 @@ class Runner:
         self.probes = ProbeSet(scenario.probe, scenario.dimension, tl, tu, scenario.sph.particle_spacing_m)
         if coupled:
             self.probes = BodyProbeSet(self.probes, self.system.bodies, scenario.dimension)
+        self.monitor = None  # damage cases: sink, FEM checks, hand-over (pipelines.damage)
+        if needs_monitor(scenario):
+            self.monitor = DamageMonitor(scenario, self.system)
+            self.probes = DamageProbeSet(self.probes, self.monitor)
         self.checkpoint_path = self.out_dir / "checkpoint.npz"
 
     # ---- checkpoints ----------------------------------------------------------------------------
@@ -168,6 +173,8 @@ class Runner:
                         self._checkpoint(next_times)
                         next_times["checkpoint"] += tcfg.checkpoint_interval_s
                     sysm.step(dt_max=t_end - sysm.time)
+                    if self.monitor is not None:
+                        sysm = self.system = self.monitor.after_step(sysm)
                     if sysm.step_count % 50 == 0:
                         self._check_health()
                     progress.update(sysm.time, sysm.step_count - start_steps)
@@ -175,6 +182,8 @@ class Runner:
             probe_log.write(sysm.time, self.probes.sample(sysm))
             if snaps is not None:
                 self._snapshot(snaps)
+            if self.monitor is not None:
+                self.monitor.finish(self.out_dir, sysm, status)
         except SimulationUnstable as exc:
             status, message = "failed (unstable)", str(exc)
         except KeyboardInterrupt:
