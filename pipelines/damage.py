@@ -1,0 +1,394 @@
+"""Damage monitor of the tsunami cases: outflow sink, FEM checks of the caisson, QDEM hand-over.
+
+The runner calls ``DamageMonitor.after_step(system)`` after every step (it may return a new
+system: the hand-over replaces the caisson's solid particles by QDEM particles) and
+``finish(out_dir, system)`` at the end, which does a last FEM check and writes ``damage.json``.
+Probe columns (``DamageProbeSet``): ``caisson_max_utilisation`` [-] of the last check and where
+(``caisson_util_x`` ... [m]), ``caisson_failed_volume_fraction`` [-], ``fluid_count``.
+
+Physics of each part:
+
+- Sink: fluid particles with x > ``tsunami.sink_x_m`` are deleted after the step (the fluid
+  arrays shrink; ``FluidSystem`` re-sizes its per-particle buffers and cell lists to the count).
+- FEM check: the pressures of the caisson's wetted solid particles (Adami et al. 2012
+  extrapolation, within dx of the seaward, landward and top faces) are interpolated onto the
+  wetted facets of a gmsh caisson (``fem_stage.point_pressure.PointPressureLoad``); the FEM solves
+  self-weight + that pressure with the base fixed on the mound and rollers (u_y = 0) on the two
+  periodic side faces (a slice of a long breakwater) and returns the per-cell failure index
+  (max of Rankine and Mohr-Coulomb with tension cut-off; utilisation = index).
+- Hand-over: at the first check with failed cells the caisson becomes a QDEM body on an FCC
+  lattice of the SPH spacing (``coupling.handover``: mass and momentum exact; failed cells not
+  bonded), resting on a fixed DEM clump of the mound's surface particles; its particles become
+  the caisson's solid particles and the DEM drives them (``CoupledSystem`` body of motion "dem").
+
+References:
+    MLIT (2011), Technical Standards and Commentaries for Port and Harbour Facilities in Japan.
+    Nishiura, D., Sakaguchi, H., Aikawa, A. (2017), Materials 10(6), 615,
+    doi:10.3390/ma10060615 (QDEM).
+    Adami, S., Hu, X. Y., Adams, N. A. (2012), doi:10.1016/j.jcp.2012.05.005.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pipelines.errors import ScenarioError
+from pipelines.output import atomic_write_json
+from sph_core.system import ParticleSet
+
+_FIELDS = ("position", "velocity", "acceleration", "density", "mass", "volume", "pressure",
+           "ids", "tag")
+
+
+def needs_monitor(scn) -> bool:
+    """True for scenarios with a ``[tsunami]`` or ``[structure]`` table."""
+    return scn.tsunami is not None or scn.structure is not None
+
+
+def subset(ps: ParticleSet, keep: np.ndarray) -> ParticleSet:
+    """The particles of ``ps`` where ``keep`` (bool (n,)) is True (host arrays)."""
+    arrays = {}
+    for name in _FIELDS:
+        a = getattr(ps, name)
+        arrays[name] = np.ascontiguousarray(a[:, keep] if a.ndim == 2 else a[keep])
+    return ParticleSet(**arrays)
+
+
+def fragment_labels(tetrahedra: np.ndarray, alive: np.ndarray, n: int) -> np.ndarray:
+    """(n,) smallest particle index of the connected component of intact quadruples of each particle.
+
+    Args:
+        tetrahedra: (m, 4) particle indices of the quadruples; alive: (m,) 1 = intact.
+        n: number of particles.
+    """
+    label = np.arange(n)
+    tets = tetrahedra[alive == 1]
+    while tets.size:
+        new = label.copy()
+        np.minimum.at(new, tets.ravel(), np.repeat(label[tets].min(axis=1), 4))
+        new = new[new]
+        if np.array_equal(new, label):
+            break
+        label = new
+    return label
+
+
+class DamageMonitor:
+    """Sink, FEM checks and hand-over of one run (see the module docstring)."""
+
+    def __init__(self, scn, system) -> None:
+        self.scn = scn
+        self.dx = scn.sph.particle_spacing_m
+        ts = scn.tsunami
+        self.sink_x = None
+        if ts is not None:
+            self.sink_x = ts.sink_x_m or scn.tank.upper_m[0] - 1.0
+        self.removed = 0
+        self.fem = None
+        self.checks: list[dict[str, Any]] = []
+        self.last = {"max_utilisation": math.nan, "at_m": [math.nan] * 3,
+                     "failed_volume_fraction": 0.0}
+        self.handover: dict[str, Any] | None = None
+        self.failed_volume_m3 = 0.0
+        self.failed_volume_fraction = 0.0
+        self._peak_speed = None
+        self._dem_body = -1
+        st = scn.structure
+        if st is not None:
+            if st.fracture and any(b.motion == "free" for b in scn.body):
+                raise ScenarioError("structure.fracture: not supported with free [[body]] tables")
+            self.k_caisson = next(k for k, b in enumerate(system.bodies) if b.name == "caisson")
+            if self.k_caisson != len(system.bodies) - 1:
+                raise ScenarioError("structure: the caisson must be the last body")
+            self.fem = _CaissonFem(scn)
+
+    # ---- every step ----------------------------------------------------------------------------
+    def after_step(self, system):
+        """Sink, then (every N steps) the FEM check and a possible hand-over; returns the system."""
+        if self.sink_x is not None:
+            f = system.fluid
+            keep = f.position[0] <= self.sink_x
+            if not keep.all():
+                self.removed += int(keep.size - keep.sum())
+                system.fluid = subset(f, keep)
+        if self.fem is not None:
+            fcfg = self.scn.fem
+            if self.handover is None and system.step_count % fcfg.check_interval_steps == 0:
+                system = self._check(system)
+            if self.handover is not None and system.step_count % fcfg.fragment_interval_steps == 0:
+                self._sample_fragments(system)
+        return system
+
+    def _wetted(self, system) -> tuple[np.ndarray, np.ndarray]:
+        s = system.solids
+        b = system.bodies[self.k_caisson]
+        mine = (s.ids >= b.first_id) & (s.ids < b.first_id + b.count)
+        x = s.position[:, mine]
+        lo, hi = self.scn.structure.lower_m, self.scn.structure.upper_m
+        near = np.minimum(np.minimum(x[0] - lo[0], hi[0] - x[0]), hi[2] - x[2]) < self.dx
+        return x[:, near].T.copy(), s.pressure[mine][near].copy()
+
+    def _check(self, system):
+        pts, prs = self._wetted(system)
+        res, sol = self.fem.check(pts, prs)
+        res["time_s"] = system.time
+        res["step"] = system.step_count
+        self.checks.append({k: res[k] for k in ("time_s", "step", "max_utilisation", "at_m",
+                                                 "failed_volume_fraction", "failed_cells",
+                                                 "peak_pressure_pa", "solve_s")})
+        self.last = res
+        self.failed_volume_m3 = max(self.failed_volume_m3, res["failed_volume_m3"])
+        self.failed_volume_fraction = max(self.failed_volume_fraction,
+                                          res["failed_volume_fraction"])
+        if (self.scn.structure.fracture and self.handover is None
+                and res["failed_cells"] >= self.scn.fem.min_failed_cells):
+            system = self._hand_over(system, sol, res)
+        return system
+
+    # ---- hand-over -----------------------------------------------------------------------------
+    def _hand_over(self, system, sol, res):
+        from coupling import BodySpec, CoupledSystem
+        from coupling import handover as ho
+        from dem_stage import ContactModel, DemSystem
+        from sph_core.system import FluidSystem, make_particles
+
+        t0 = time.perf_counter()
+        scn = self.scn
+        dx = self.dx
+        st = scn.structure
+        cells = ho.structure_cells(sol)
+        # FEM frame -> flume frame; lifted by d/2 so the lattice spheres (radius d/2, centres on
+        # the faces) touch, not overlap, the mound's spheres below the base.
+        shift = np.array(self.fem.offset) + np.array([0.0, 0.0, 0.5 * dx])
+        cells = ho.StructureCells(cells.vertices + shift, cells.cells, cells.original)
+        failed = ho.failed_cells(res["raw"])
+        h = ho.build_handover(cells, failed, dx, ho.HandoverMaterial.from_fem(self.fem.material))
+        cfg = scn.coupling
+        contact = ContactModel(law="hertz", restitution=cfg.restitution if cfg else 0.5,
+                               friction=cfg.friction if cfg else 0.6,
+                               reference_speed=cfg.reference_speed_m_s if cfg else 2.0)
+        gravity = np.zeros(3)
+        gravity[2] = -scn.sph.gravity_m_s2
+        dem = DemSystem(contact, gravity=gravity)
+        mound = self._mound_surface()
+        if mound.shape[0]:
+            dem.add_clump(mound, np.full(mound.shape[0], 0.5 * dx), density=st.density_kg_m3,
+                          motion="fixed", name="mound")
+        body = ho.add_handover_body(dem, h, name="caisson")
+        tl = np.zeros(3)
+        tl[:3] = [scn.tank.lower_m[0], 0.0, scn.tank.lower_m[2]]
+        dem.add_plane(tl, (0.0, 0.0, 1.0), name="floor")
+        dem.add_plane(tl, (1.0, 0.0, 0.0), name="tank x min")
+        th = np.array([scn.tank.upper_m[0], 0.0, 0.0])
+        dem.add_plane(th, (-1.0, 0.0, 0.0), name="tank x max")
+        dem.finalize()
+        report = ho.activate_handover(dem, body, h)
+        spheres = np.flatnonzero(dem.body_id == body)
+        n_new = spheres.size
+        s = system.solids
+        b = system.bodies[self.k_caisson]
+        keep = s.ids < b.first_id
+        old = subset(s, keep)
+        v_lat = h.mass / h.density
+        pos = dem.position[spheres].T
+        new = make_particles(pos, volume=np.full(n_new, v_lat / n_new),
+                             density=np.full(n_new, scn.sph.rho0_kg_m3),
+                             velocity=dem.velocity[spheres].T, first_id=b.first_id,
+                             tag=np.full(n_new, self.k_caisson))
+        solids = ParticleSet(**{
+            n: np.ascontiguousarray(np.concatenate([getattr(old, n), getattr(new, n)], axis=-1))
+            for n in _FIELDS})
+        fs_old = system.sph
+        fs = FluidSystem(fs_old.params, fs_old.fluid, solids, solids_move=True,
+                         track_solid_forces=True)
+        fs.time, fs.step_count, fs.timer = fs_old.time, fs_old.step_count, fs_old.timer
+        spec = BodySpec("caisson", b.first_id, n_new, motion="dem",
+                        center=tuple(float(c) for c in h.center_of_mass), dem_body=body,
+                        dem_first_sphere=int(spheres[0]))
+        bodies = [*system.bodies[:self.k_caisson], spec]
+        new_system = CoupledSystem(fs, bodies, dem)
+        self._dem_body = body
+        self._peak_speed = np.zeros(n_new)
+        self.handover = {"time_s": system.time, "step": system.step_count,
+                         "wall_s": time.perf_counter() - t0, **report}
+        return new_system
+
+    def _mound_surface(self) -> np.ndarray:
+        """(k, 3) centres of the mound's solid particles within dx of its top and x faces [m]."""
+        ob = next((o for o in self.scn.obstacle if o.name == "mound"), None)
+        if ob is None:
+            return np.zeros((0, 3))
+        from pipelines.case import _obstacle_points
+
+        p = _obstacle_points(ob, self.dx, 3)
+        near = np.minimum(np.minimum(p[0] - ob.lower_m[0], ob.upper_m[0] - p[0]),
+                          ob.upper_m[2] - p[2]) < self.dx
+        return p[:, near].T.copy()
+
+    def _fragments(self, system) -> tuple[np.ndarray, ...]:
+        """Fragment of each particle (n,); per fragment mass, centre (k, 3), velocity (k, 3), quads."""
+        dem = system.dem
+        ids = np.flatnonzero(dem.body_id == self._dem_body)
+        elems = dem.element_body == self._dem_body
+        first = ids[0]
+        tets = dem.tetrahedra[elems] - first
+        label = fragment_labels(tets, dem.element_alive[elems], ids.size)
+        _, inv = np.unique(label, return_inverse=True)
+        m = dem.mass[ids]
+        mass = np.bincount(inv, weights=m)
+        com = np.stack([np.bincount(inv, weights=m * dem.position[ids, a]) for a in range(3)], 1)
+        mom = np.stack([np.bincount(inv, weights=m * dem.velocity[ids, a]) for a in range(3)], 1)
+        quads = np.bincount(inv[tets[dem.element_alive[elems] == 1][:, 0]], minlength=mass.size)
+        return inv, mass, com / mass[:, None], mom / mass[:, None], quads
+
+    def _sample_fragments(self, system) -> None:
+        inv, _, _, vel, _ = self._fragments(system)
+        speed = np.linalg.norm(vel, axis=1)[inv]
+        np.maximum(self._peak_speed, speed, out=self._peak_speed)
+
+    # ---- the end -------------------------------------------------------------------------------
+    def finish(self, out_dir: Path, system, status: str) -> dict[str, Any]:
+        """Last FEM check (if intact), then ``damage.json``; returns its content."""
+        if self.fem is not None and self.handover is None and (
+                not self.checks or self.checks[-1]["step"] != system.step_count):
+            system = self._check(system)
+        data: dict[str, Any] = {"scenario": self.scn.name, "status": status,
+                                "time_s": system.time, "fluid_removed_by_sink": self.removed}
+        if self.scn.tsunami is not None:
+            ts = self.scn.tsunami
+            data["tsunami"] = {"kind": ts.kind, "height_m": ts.height_m, "sink_x_m": self.sink_x}
+        if self.fem is not None:
+            st = self.scn.structure
+            best = max(self.checks, key=lambda c: c["max_utilisation"])
+            data.update({
+                "structure": {"lower_m": list(st.lower_m), "upper_m": list(st.upper_m),
+                              "tensile_strength_pa": st.tensile_strength_pa,
+                              "compressive_strength_pa": st.compressive_strength_pa,
+                              "volume_m3": self.fem.volume_m3, "fem_cells": self.fem.n_cells},
+                "max_utilisation": best["max_utilisation"],
+                "max_utilisation_at_m": best["at_m"],
+                "max_utilisation_time_s": best["time_s"],
+                "peak_pressure_pa": max(c["peak_pressure_pa"] for c in self.checks),
+                "failed_volume_m3": self.failed_volume_m3,
+                "failed_volume_fraction": self.failed_volume_fraction,
+                "fractured": self.handover is not None,
+                "handover": self.handover,
+                "fem_checks": self.checks,
+                "fragment_count": 0,
+                "fragments": [],
+            })
+            if self.handover is not None:
+                self._sample_fragments(system)
+                inv, mass, com, vel, quads = self._fragments(system)
+                peak = np.zeros(mass.size)
+                np.maximum.at(peak, inv, self._peak_speed)
+                bonded = np.flatnonzero(quads > 0)
+                order = bonded[np.argsort(-mass[bonded])]
+                data["fragment_count"] = int(bonded.size)
+                data["loose_particles"] = int(mass.size - bonded.size)
+                data["loose_mass_kg"] = float(mass[quads == 0].sum())
+                data["fragments"] = [
+                    {"mass_kg": float(mass[i]), "final_position_m": com[i].tolist(),
+                     "final_velocity_m_s": vel[i].tolist(), "peak_speed_m_s": float(peak[i]),
+                     "quadruples": int(quads[i])} for i in order]
+        atomic_write_json(Path(out_dir) / "damage.json", data)
+        return data
+
+
+class _CaissonFem:
+    """The gmsh/dolfinx caisson of the scenario's ``[structure]`` (FEM frame: base corner at 0)."""
+
+    def __init__(self, scn) -> None:
+        import dolfinx_solver  # noqa: F401  (orders MPI ahead of the dolfinx bindings)
+        from mpi4py import MPI
+
+        from fem_stage import geometry, materials, mesh
+
+        st = scn.structure
+        lo, hi = np.array(st.lower_m, float), np.array(st.upper_m, float)
+        self.offset = tuple(lo)
+        self.radius = scn.fem.support_radius_factor * scn.sph.particle_spacing_m
+        self.material = materials.Material(
+            youngs_modulus_pa=st.youngs_modulus_pa, poisson_ratio=st.poisson_ratio,
+            density_kg_m3=st.density_kg_m3, compressive_strength_pa=st.compressive_strength_pa,
+            tensile_strength_pa=st.tensile_strength_pa)
+        size = hi - lo
+        self.smesh = mesh.from_builder(
+            geometry.build_caisson, MPI.COMM_SELF, length_x_m=float(size[0]),
+            width_y_m=float(size[1]), height_z_m=float(size[2]), mesh_size_m=scn.fem.mesh_size_m)
+        self.volume_m3 = float(np.prod(size))
+        self.n_cells = int(self.smesh.structure_cells().size)
+
+    def check(self, points: np.ndarray, pressure: np.ndarray) -> tuple[dict, Any]:
+        """Failure map under the SPH pressure at (n, 3) flume points [m], (n,) [Pa]."""
+        from fem_stage import results, solver
+        from fem_stage.point_pressure import PointPressureLoad
+
+        t0 = time.perf_counter()
+        load = PointPressureLoad(points - np.array(self.offset), pressure, self.radius,
+                                 name="sph")
+        sol = solver.solve(self.smesh, loads=[load], material=self.material,
+                           support=solver.Support(group="base"), rollers=[("side", 1)])
+        res = results.cell_results(sol)
+        i = int(np.argmax(res["index"]))
+        failed = res["failed"]
+        vol = float(res["volume"].sum())
+        out = {
+            "max_utilisation": float(res["index"][i]),
+            "at_m": (res["centroid"][i] + np.array(self.offset)).tolist(),
+            "failed_cells": int(failed.sum()),
+            "failed_volume_m3": float(res["volume"][failed].sum()),
+            "failed_volume_fraction": float(res["volume"][failed].sum()) / vol,
+            "peak_pressure_pa": float(pressure.max()) if pressure.size else 0.0,
+            "solve_s": time.perf_counter() - t0,
+            "raw": res,
+        }
+        return out, sol
+
+
+class DamageProbeSet:
+    """The run's probes followed by the FEM check columns and the fluid particle count."""
+
+    COLUMNS = ("caisson_max_utilisation", "caisson_util_x", "caisson_util_y", "caisson_util_z",
+               "caisson_failed_volume_fraction")
+
+    def __init__(self, probes, monitor: DamageMonitor) -> None:
+        self.inner = probes
+        self.monitor = monitor
+        extra = list(self.COLUMNS) if monitor.fem is not None else []
+        self.names = [*probes.names, *extra, "fluid_count"]
+
+    def sample(self, system) -> list[float]:
+        """Inner probes, then the last FEM check and the fluid count."""
+        values = self.inner.sample(system)
+        if self.monitor.fem is not None:
+            last = self.monitor.last
+            values += [float(last["max_utilisation"]), *map(float, last["at_m"]),
+                       float(last["failed_volume_fraction"])]
+        return [*values, float(system.fluid.count)]
+
+
+def summary_lines(data: dict[str, Any]) -> list[str]:
+    """Human summary of ``damage.json`` for the CLI."""
+    out = []
+    if "max_utilisation" in data:
+        at = ", ".join(f"{x:.2f}" for x in data["max_utilisation_at_m"])
+        out.append(f"  FEM     : max utilisation {data['max_utilisation']:.3g} at ({at}) m, "
+                   f"t = {data['max_utilisation_time_s']:.3g} s; failed volume "
+                   f"{data['failed_volume_m3']:.3g} m^3 ({100 * data['failed_volume_fraction']:.1f}"
+                   " %)")
+        if data.get("fractured"):
+            frags = data["fragments"]
+            big = frags[0] if frags else None
+            out.append(f"  QDEM    : hand-over at t = {data['handover']['time_s']:.3g} s, "
+                       f"{data['fragment_count']} fragments, {data.get('loose_particles', 0)} "
+                       "loose particles" + (f"; largest {big['mass_kg']:.3g} kg, peak speed "
+                                            f"{big['peak_speed_m_s']:.3g} m/s" if big else ""))
+    if data.get("fluid_removed_by_sink"):
+        out.append(f"  sink    : {data['fluid_removed_by_sink']} fluid particles removed")
+    return out

@@ -1,0 +1,161 @@
+"""Scenario tables of the damage cases: ``[tsunami]``, ``[structure]`` and ``[fem]``.
+
+``[tsunami]`` (kind ``reservoir``) is a reservoir-release bore: a water block of depth ``height_m``
+behind a gate at ``x = tank.lower + reservoir_length_m``, released at t = 0 onto a dry bed or still
+water of depth ``still_water_m``; on a dry bed the depth at the gate is 4/9 of the reservoir depth
+and the front runs at up to 2 sqrt(g H) (Ritter 1892). Fluid particles that pass ``sink_x_m`` are
+deleted (the outflow zone), so the far wall reflects nothing.
+
+``[structure]`` (kind ``caisson``) is a concrete caisson block from ``lower_m`` to ``upper_m`` on a
+rubble mound of height ``mound_height_m`` (a fixed solid obstacle); it becomes the fixed body
+``caisson`` of solid particles. Every ``fem.check_interval_steps`` steps the SPH pressure on its
+wetted solid particles is applied to a gmsh model of the same caisson (``fem_stage``) and the FEM
+returns the failure map (utilisation = Mohr-Coulomb/Rankine failure index; MLIT 2011 design
+practice checks the same concrete strengths). With ``fracture = true`` the first failure hands the
+caisson over to a QDEM body (``coupling.handover``; Nishiura et al. 2017, doi:10.3390/ma10060615)
+whose particles replace its solid particles in the SPH.
+
+References:
+    MLIT (2011), Technical Standards and Commentaries for Port and Harbour Facilities in Japan.
+    Ritter, A. (1892), Die Fortpflanzung der Wasserwellen, Z. Ver. Deutsch. Ing. 36, 947-954.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from pipelines.config import meta
+from pipelines.errors import ScenarioError
+
+
+@dataclass(frozen=True)
+class TsunamiConfig:
+    """Tsunami input of a flume (x = flow direction, vertical axis last)."""
+
+    kind: str = field(default="reservoir", metadata=meta("tsunami generator", choices=("reservoir",)))
+    height_m: float = field(default=2.0, metadata=meta("reservoir water depth H [m]", gt=0))
+    reservoir_length_m: float = field(default=4.0, metadata=meta("gate distance [m]", gt=0))
+    still_water_m: float = field(default=0.0, metadata=meta("water depth past the gate [m]", ge=0))
+    sink_x_m: float = field(default=0.0, metadata=meta(
+        "fluid past this x is deleted [m]; 0 = one metre before the far wall", ge=0))
+
+
+@dataclass(frozen=True)
+class StructureConfig:
+    """A caisson of solid particles on a rubble mound, checked by the FEM during the run."""
+
+    kind: str = field(default="caisson", metadata=meta("structure type", choices=("caisson",)))
+    lower_m: tuple[float, ...] = ()
+    upper_m: tuple[float, ...] = ()
+    mound_height_m: float = field(default=0.0, metadata=meta("rubble mound height [m]", ge=0))
+    mound_berm_m: float = field(default=1.0, metadata=meta("mound beyond each caisson face [m]",
+                                                           ge=0))
+    density_kg_m3: float = field(default=2300.0, metadata=meta("concrete density", gt=0))
+    youngs_modulus_pa: float = field(default=32.8e9, metadata=meta("E (C30/37) [Pa]", gt=0))
+    poisson_ratio: float = field(default=0.2, metadata=meta("nu [-]", ge=0, lt=0.5))
+    tensile_strength_pa: float = field(default=2.9e6, metadata=meta("f_t (C30/37) [Pa]", gt=0))
+    compressive_strength_pa: float = field(default=30.0e6, metadata=meta("f_c (C30/37) [Pa]",
+                                                                        gt=0))
+    fracture: bool = field(default=False, metadata=meta("hand over to QDEM at the first failure"))
+
+
+@dataclass(frozen=True)
+class FemCheckConfig:
+    """The FEM check of the structure during the run."""
+
+    check_interval_steps: int = field(default=200, metadata=meta("steps between FEM checks", ge=1))
+    mesh_size_m: float = field(default=0.4, metadata=meta("gmsh element size [m]", gt=0))
+    support_radius_factor: float = field(default=2.0, metadata=meta(
+        "pressure interpolation radius / dx [-]", gt=0))
+    min_failed_cells: int = field(default=1, metadata=meta("failed cells that trigger fracture",
+                                                           ge=1))
+    fragment_interval_steps: int = field(default=20, metadata=meta(
+        "steps between fragment speed samples", ge=1))
+
+
+def apply_damage_tables(data: dict[str, Any], source: str) -> dict[str, Any]:
+    """Fill fluid blocks, the mound obstacle and the caisson body from the damage tables."""
+    out = dict(data)
+    dim = int(out.get("dimension", 2))
+    v = dim - 1
+    tank = dict(out.get("tank", {}))
+    lo = list(tank.get("lower_m", [0.0] * dim))
+    hi = list(tank.get("upper_m", [1.0] * dim))
+    if "tsunami" in out:
+        ts = out["tsunami"]
+        if not isinstance(ts, dict):
+            raise ScenarioError(f"{source}: key 'tsunami': expected a table")
+        height = ts.get("height_m", TsunamiConfig.height_m)
+        length = ts.get("reservoir_length_m", TsunamiConfig.reservoir_length_m)
+        still = ts.get("still_water_m", TsunamiConfig.still_water_m)
+        sink = ts.get("sink_x_m", 0.0) or hi[0] - 1.0
+        for key, val in (("height_m", height), ("reservoir_length_m", length)):
+            if not isinstance(val, (int, float)) or val <= 0:
+                raise ScenarioError(f"{source}: key 'tsunami.{key}': expected a value > 0, "
+                                    f"got {val!r}")
+        if isinstance(still, (int, float)) and still < 0:
+            raise ScenarioError(f"{source}: key 'tsunami.still_water_m': expected a value >= 0, "
+                                f"got {still!r}")
+        gate = lo[0] + float(length)
+        res_hi = list(hi)
+        res_hi[0] = gate
+        res_hi[v] = lo[v] + float(height)
+        fluid = [{"name": "reservoir", "lower_m": list(lo), "upper_m": res_hi}]
+        if isinstance(still, (int, float)) and still > 0:
+            s_lo = list(lo)
+            s_lo[0] = gate
+            s_hi = list(hi)
+            s_hi[0] = min(float(sink), hi[0])
+            s_hi[v] = lo[v] + float(still)
+            fluid.append({"name": "still water", "lower_m": s_lo, "upper_m": s_hi})
+        out["fluid"] = fluid
+    if "structure" in out:
+        st = out["structure"]
+        if not isinstance(st, dict):
+            raise ScenarioError(f"{source}: key 'structure': expected a table")
+        s_lo = list(st.get("lower_m", []))
+        s_hi = list(st.get("upper_m", []))
+        if len(s_lo) != dim or len(s_hi) != dim:
+            raise ScenarioError(f"{source}: key 'structure.lower_m/upper_m': expected {dim} "
+                                "numbers each")
+        eps = 1e-9
+        for k in range(dim):
+            if s_hi[k] <= s_lo[k]:
+                raise ScenarioError(f"{source}: key 'structure.upper_m': expected above lower_m")
+            if s_lo[k] < lo[k] - eps or s_hi[k] > hi[k] + eps:
+                raise ScenarioError(
+                    f"{source}: key 'structure': caisson {s_lo}..{s_hi} expected inside the tank "
+                    f"{lo}..{hi}")
+        mound = float(st.get("mound_height_m", 0.0))
+        if mound > 0:
+            berm = float(st.get("mound_berm_m", StructureConfig.mound_berm_m))
+            m_lo, m_hi = list(lo), list(hi)
+            m_lo[0] = max(lo[0], s_lo[0] - berm)
+            m_hi[0] = min(hi[0], s_hi[0] + berm)
+            m_hi[v] = lo[v] + mound
+            if abs(s_lo[v] - m_hi[v]) > 1e-6:
+                raise ScenarioError(
+                    f"{source}: key 'structure.lower_m': the caisson base z = {s_lo[v]} m expected "
+                    f"on the mound top z = {m_hi[v]} m")
+            out["obstacle"] = [*out.get("obstacle", []), {"name": "mound", "lower_m": m_lo,
+                                                         "upper_m": m_hi}]
+        bodies = list(out.get("body", []))
+        if any(b.get("name") == "caisson" for b in bodies):
+            raise ScenarioError(f"{source}: key 'body': the name 'caisson' is the structure's")
+        bodies.append({"name": "caisson", "shape": "box", "lower_m": s_lo, "upper_m": s_hi,
+                       "motion": "fixed"})
+        out["body"] = bodies
+    return out
+
+
+def validate_damage(scn, source: str) -> None:
+    """Checks that need the whole scenario (3-D for the FEM caisson, sink inside the tank)."""
+    if scn.tsunami is not None:
+        sink = scn.tsunami.sink_x_m or scn.tank.upper_m[0] - 1.0
+        if not scn.tank.lower_m[0] < sink <= scn.tank.upper_m[0]:
+            raise ScenarioError(f"{source}: key 'tsunami.sink_x_m': {sink} expected inside the "
+                                f"tank x range {scn.tank.lower_m[0]}..{scn.tank.upper_m[0]}")
+    if scn.structure is not None and scn.dimension != 3:
+        raise ScenarioError(f"{source}: key 'structure': the FEM caisson needs dimension = 3 "
+                            "(a flume with a periodic width)")
