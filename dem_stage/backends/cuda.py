@@ -1,14 +1,18 @@
 """CUDA backend of the DEM stage: numba-cuda shells around the scalar physics in ``*_math``.
 
-The same kernel names and signatures as ``dem_stage.backends.cpu`` for the contact step and the QDEM
-element step. Each public function launches a ``@cuda.jit`` kernel in which thread i writes only
-the rows it owns (sphere i, element e, QDEM particle k), in the summation order of the CPU loop
-(contacts sorted by partner id, element contributions through the fixed transposed index), so
-float64 results agree with the CPU backend to round-off. The contact laws, failure criteria and
-quadruple forces are the functions of ``contact_math``, ``failure_math`` and ``qdem_math``
-compiled with ``cuda.jit(device=True)``; no physics is re-written here. The interaction kernels
-use no atomics; the cell sort is a device counting sort (histogram and scatter with atomics, then a
-per-cell insertion sort by id, which restores exactly the stable order of the CPU sort).
+The same kernel names and signatures as ``dem_stage.backends.cpu`` for the contact step, the QDEM
+element step and the rigid bodies (loads, kick, NO_SQUISH drift, sphere update; one thread per
+body loops over its sphere range). Each public function launches a ``@cuda.jit`` kernel in which
+thread i writes only the rows it owns (sphere i, element e, QDEM particle k, body b), in the
+summation order of the CPU loop (contacts sorted by partner id, element contributions through the
+fixed transposed index), so float64 results agree with the CPU backend to round-off. The contact
+laws, failure criteria, quadruple forces and rotations are the functions of ``contact_math``,
+``failure_math``, ``qdem_math`` and ``rigid_math`` compiled with ``cuda.jit(device=True)``; no
+physics is re-written here. The interaction kernels use no atomics; the cell sort is a device
+counting sort (histogram and scatter with atomics, then a per-cell insertion sort by id, which
+restores exactly the stable order of the CPU sort). ``sphere_status`` and ``note_overflow`` are
+single-block reductions with no CPU twin: a GPU ``DemSystem.advance`` reads back one small status
+array instead of checking flags after every sub-step.
 
 Arrays are device arrays with the CPU backend's shapes ((n, 3) rows per sphere). Importing this
 module imports ``numba.cuda``; the CPU path never imports it.
