@@ -23,12 +23,13 @@ alpha = 1 inside a solid particle's own volume (r <= dx/2), a C1 smoothstep to 0
 
 References:
     Sakaguchi & Nishiura, velocity-correction SPH-DEM interaction (the source talk's method).
-    Adami, Hu & Adams (2012), doi:10.1016/j.jcp.2012.05.005 (pressure of moving solid particles).
+    Adami, Hu & Adams (2012), doi:10.1016/j.jcp.2012.05.005 (pressure of moving solid particles;
+    the no-slip wall velocity 2 v_s - v~_s lives in ``sph_core``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -90,15 +91,21 @@ class CoupledSystem:
         bodies: one ``BodySpec`` per body; solid particles with ``tag`` = -1 are fixed walls.
         dem: the DEM system of the "dem" bodies (None if there are none). Its gravity must be the
             fluid's, and every sphere of a coupled body must match its solid particle.
-        wall_no_slip: give the viscous term the extrapolated solid velocity 2 v_s - v~_s
-            (Adami et al. 2012), so no-slip holds on the solid surface; without it the solid
-            particles' own v_s leaves a slip length of order h (12 % too fast a Poiseuille flow
-            at 20 particles across). Applied as a pair-exact viscous kick after the fluid step.
+        wall_no_slip: None keeps the fluid's ``params.wall_no_slip``; True/False selects it:
+            ``sph_core``'s viscous term sees every solid particle at 2 v_s - v~_s (Adami et al.
+            2012), no-slip on the solid surface; without it v_s leaves a slip length of order h.
+        hold_velocity: (3,) target mean fluid velocity U* [m/s], or None. When given, a uniform
+            body force a(t) is added to gravity every step so that the mean fluid velocity stays
+            at U* (flow past fixed bodies in a periodic box): a = F_s / M + (U* - U_mean) / tau,
+            where F_s is the force the fluid exerted on all solid particles in the last step
+            (its loss of momentum, replaced exactly) and M the fluid mass.
+        hold_relaxation: tau [s] of that feedback (> 0).
     """
 
     def __init__(
         self, fluid: FluidSystem, bodies: list[BodySpec] | tuple[BodySpec, ...],
-        dem=None, wall_no_slip: bool = True,
+        dem=None, wall_no_slip: bool | None = None, hold_velocity=None,
+        hold_relaxation: float = 0.0,
     ) -> None:
         if not (fluid.solids_move and fluid.track_solid_forces):
             raise InputError("coupling: the fluid system needs solids_move=True and "
@@ -156,9 +163,18 @@ class CoupledSystem:
                     raise InputError(f"body '{b.name}': DEM spheres do not belong to body "
                                      f"{b.dem_body}")
                 self.sphere_of[lo:lo + b.count] = sph
-        self.wall_no_slip = bool(wall_no_slip) and fluid.params.viscosity > 0
-        self._noslip_delta = np.zeros((3, ns))
+        if wall_no_slip is not None and bool(wall_no_slip) != fluid.params.wall_no_slip:
+            fluid.params = replace(fluid.params, wall_no_slip=bool(wall_no_slip))
         self._q0 = None if dem is None else dem.body_quaternion.copy()
+        self.base_gravity = np.array(fluid.params.gravity, dtype=np.float64)
+        self.hold_velocity = None
+        self.held_acceleration = np.zeros(3)
+        if hold_velocity is not None:
+            if not hold_relaxation > 0:
+                raise InputError("coupling: hold_relaxation must be > 0")
+            self.hold_velocity = np.array(hold_velocity, dtype=np.float64)
+            self.hold_relaxation = float(hold_relaxation)
+            self._fluid_mass = float(fluid.host("fluid", "mass").sum())
         self._force_by_id = np.zeros((3, ns))
         self._position_by_id = np.zeros((3, ns))
         self._prescribe(self.time)
@@ -177,6 +193,11 @@ class CoupledSystem:
             setattr(self.sph, name, value)
         else:
             object.__setattr__(self, name, value)
+
+    @property
+    def wall_no_slip(self) -> bool:
+        """Whether the viscous term sees the Adami no-slip wall velocity (``sph_core``)."""
+        return bool(self.sph.params.wall_no_slip)
 
     @property
     def time(self) -> float:
@@ -227,9 +248,9 @@ class CoupledSystem:
         t = f.timer
         t.start("coupling")
         s = f.solids
-        if self.wall_no_slip:
-            self._noslip_kick(dt)
         self._reduce_loads()
+        if self.hold_velocity is not None:
+            self._hold_mean_velocity()
         if self.dem is not None:
             backend.scatter_external_force(s.ids, s.tag, self.id0, self.sphere_of, self.body_kind,
                                            f.solid_force, self.dem.external_force)
@@ -241,24 +262,16 @@ class CoupledSystem:
         t.stop()
         return dt
 
-    def _noslip_kick(self, dt: float) -> None:
-        f = self.sph
-        p = f.params
-        f.sort()  # cells are stale after the drift; solids have not moved, so their order stays
-        fl, s = f.fluid, f.solids
-        grid = f.grid.args()
-        backend.compute_noslip_delta(
-            s.position, s.velocity, fl.position, fl.velocity, f.fluid_cells.cell_start, *grid,
-            p.h, f.norm, self._noslip_delta,
-        )
-        backend.add_noslip_reaction(
-            s.position, s.density, s.volume, self._noslip_delta, fl.position, fl.density,
-            fl.mass, f.fluid_cells.cell_start, *grid, p.h, f.norm, p.viscosity, f.solid_force,
-        )
-        backend.apply_noslip_kick(
-            fl.position, fl.velocity, fl.density, s.position, s.density, s.volume,
-            self._noslip_delta, f.solid_cells.cell_start, *grid, p.h, f.norm, p.viscosity, dt,
-        )
+    def _hold_mean_velocity(self) -> None:
+        # the body force of the next step: replace the momentum the solids took, relax the rest
+        mean = self.sph.total_momentum() / self._fluid_mass
+        force = np.asarray(self.sph.kernels.to_host(self.sph.solid_force)).sum(axis=1)
+        self.held_acceleration = (force / self._fluid_mass
+                           + (self.hold_velocity - mean) / self.hold_relaxation)
+        dim = self.sph.params.dim
+        self.held_acceleration[dim:] = 0.0
+        k = self.sph.kernels
+        self.sph.gravity = k.to_device(self.base_gravity + self.held_acceleration, self.sph.dtype)
 
     def _reduce_loads(self) -> None:
         f = self.sph

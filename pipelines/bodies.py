@@ -45,13 +45,18 @@ class CouplingConfig:
     body_force_m_s2: tuple[float, ...] = ()
     moving_walls: bool = field(default=False, metadata=meta(
         "drive the tank walls through the moving-solid machinery (v = 0 prescribed)"))
-    wall_no_slip: bool = field(default=True, metadata=meta(
-        "viscous term sees 2 v_s - v~_s on solids (Adami 2012 no-slip)"))
     restitution: float = field(default=0.5, metadata=meta("DEM restitution [-]", gt=0, le=1))
     friction: float = field(default=0.3, metadata=meta("DEM Coulomb friction [-]", ge=0))
     youngs_modulus_pa: float = field(default=1.0e8, metadata=meta("DEM contact E [Pa]", gt=0))
     reference_speed_m_s: float = field(default=2.0, metadata=meta("DEM impact speed [m/s]", gt=0))
     tank_planes: bool = field(default=True, metadata=meta("DEM contact planes on the tank walls"))
+    hold_mean_velocity_m_s: tuple[float, ...] = ()
+    hold_relaxation_s: float = field(default=0.0, metadata=meta(
+        "relaxation time of the mean-velocity feedback [s]; 0 = D / |U| of the first round body",
+        ge=0))
+    reynolds_number: float = field(default=0.0, metadata=meta(
+        "if > 0: nu = |U| D / Re (U = hold_mean_velocity_m_s, D of the first cylinder/sphere)",
+        ge=0))
 
 
 def validate_bodies(scn, source: str) -> None:
@@ -86,3 +91,17 @@ def validate_bodies(scn, source: str) -> None:
     c = scn.coupling
     if c is not None and c.body_force_m_s2 and len(c.body_force_m_s2) != d:
         raise ScenarioError(f"{source}: key 'coupling.body_force_m_s2': expected {d} numbers")
+    if c is not None and c.hold_mean_velocity_m_s and len(c.hold_mean_velocity_m_s) != d:
+        raise ScenarioError(f"{source}: key 'coupling.hold_mean_velocity_m_s': expected {d} "
+                            "numbers")
+    if c is not None and (c.reynolds_number > 0 or c.hold_mean_velocity_m_s):
+        round_bodies = [b for b in scn.body if b.shape in ("cylinder", "sphere")]
+        if c.reynolds_number > 0 and not c.hold_mean_velocity_m_s:
+            raise ScenarioError(f"{source}: key 'coupling.reynolds_number': needs "
+                                "coupling.hold_mean_velocity_m_s")
+        if not any(c.hold_mean_velocity_m_s) and c.hold_mean_velocity_m_s:
+            raise ScenarioError(f"{source}: key 'coupling.hold_mean_velocity_m_s': expected a "
+                                "non-zero velocity")
+        if not round_bodies and (c.reynolds_number > 0 or c.hold_relaxation_s == 0):
+            raise ScenarioError(f"{source}: key 'coupling.reynolds_number': needs a cylinder or "
+                                "sphere body (its diameter D)")

@@ -180,7 +180,24 @@ class CoupledCase:
         else:
             specs = list(self.bodies)
         cfg = self.config
-        return CoupledSystem(fs, specs, dem, wall_no_slip=cfg.wall_no_slip)
+        hold = _vec3(cfg.hold_mean_velocity_m_s, dim) if cfg.hold_mean_velocity_m_s else None
+        tau = cfg.hold_relaxation_s
+        if hold is not None and tau == 0:
+            tau = self.diameter / float(np.linalg.norm(hold))
+        return CoupledSystem(fs, specs, dem, hold_velocity=hold, hold_relaxation=tau)
+
+    @property
+    def diameter(self) -> float:
+        """Diameter D of the first cylinder or sphere body [m] (0 if none)."""
+        return round_body_diameter(self.scenario)
+
+
+def round_body_diameter(scn: Scenario) -> float:
+    """Diameter D of the scenario's first cylinder or sphere body [m] (0 if none)."""
+    for b in scn.body:
+        if b.shape in ("cylinder", "sphere"):
+            return 2.0 * b.radius_m
+    return 0.0
 
 
 def build_coupled_case(scn: Scenario, source: str = "scenario") -> CoupledCase:
@@ -193,6 +210,11 @@ def build_coupled_case(scn: Scenario, source: str = "scenario") -> CoupledCase:
     if cfg.body_force_m_s2:
         g = np.array(params.gravity) + np.array(_vec3(cfg.body_force_m_s2, dim))
         params = replace(params, gravity=tuple(float(x) for x in g))
+    if cfg.reynolds_number > 0:
+        # Re = |U| D / nu of the held mean velocity and the first round body
+        speed = float(np.linalg.norm(cfg.hold_mean_velocity_m_s))
+        nu = speed * round_body_diameter(scn) / cfg.reynolds_number
+        params = replace(params, viscosity=nu * params.rho0)
     fl = base.fluid
     keep = np.ones(fl.count, dtype=bool)
     pieces = []
@@ -215,6 +237,8 @@ def build_coupled_case(scn: Scenario, source: str = "scenario") -> CoupledCase:
     vol = dx**dim
     fluid = make_particles(fl.position[:, keep], volume=fl.volume[keep], density=fl.density[keep])
     fluid.mass[:] = fl.mass[keep]
+    if cfg.hold_mean_velocity_m_s:
+        fluid.velocity[:] = np.array(_vec3(cfg.hold_mean_velocity_m_s, dim))[:, None]
     walls = base.solids
     wall_tag = np.full(walls.count, -1, dtype=np.int64)
     bodies: list[BodySpec] = []

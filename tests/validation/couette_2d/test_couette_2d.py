@@ -37,6 +37,6 @@ def test_couette_profile_matches_series():
 
 
 def test_couette_without_noslip_wall_velocity_misses():
-    errors, _ = profile_errors(["coupling.wall_no_slip=false"])
+    errors, _ = profile_errors(["sph.wall_no_slip=false"])
     print("without no-slip wall velocity:", [f"{100 * e:.2f} %" for e in errors])
     assert max(errors) > TOL

@@ -33,6 +33,6 @@ def test_poiseuille_profile_matches_series():
 
 
 def test_poiseuille_without_noslip_wall_velocity_misses():
-    errors = profile_errors(["coupling.wall_no_slip=false"])
+    errors = profile_errors(["sph.wall_no_slip=false"])
     print("without no-slip wall velocity:", [f"{100 * e:.2f} %" for e in errors])
     assert errors[-1] > TOL
