@@ -171,6 +171,9 @@ def compute_solid_pressure(
     """
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
+    # loop-invariant grid flags as locals, so the candidate loop does not reload them
+    per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
+    len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
     for s in prange(s_pos.shape[1]):
         xs, ys, zs = s_pos[0, s], s_pos[1, s], s_pos[2, s]
         cx = cell_coord(xs, grid_lo[0], grid_inv_cell[0], nx)
@@ -185,22 +188,22 @@ def compute_solid_pressure(
         sum_vy = 0.0
         sum_vz = 0.0
         for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            kz = neighbour_cell(cz, dz, nz, per_z)
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
             for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                ky = neighbour_cell(cy, dy, ny, per_y)
                 if ky < 0:
                     continue
                 row = (kz * ny + ky) * nx
-                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, per_x)
                 if x1 > x0:  # always true; keeps the loop bodies at one depth
                     p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
                     for kk in range(p1 - p0 + q1 - q0):
                         f = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xs - f_pos[0, f], box_len[0], periodic[0])
-                        ry = min_image(ys - f_pos[1, f], box_len[1], periodic[1])
-                        rz = min_image(zs - f_pos[2, f], box_len[2], periodic[2])
+                        rx = min_image(xs - f_pos[0, f], len_x, per_x)
+                        ry = min_image(ys - f_pos[1, f], len_y, per_y)
+                        rz = min_image(zs - f_pos[2, f], len_z, per_z)
                         r2 = rx * rx + ry * ry + rz * rz
                         if r2 >= support2:
                             continue
@@ -269,6 +272,9 @@ def compute_acceleration(
     """
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
+    # loop-invariant grid flags as locals, so the candidate loop does not reload them
+    per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
+    len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
     for a in prange(f_pos.shape[1]):
         xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
         vxa, vya, vza = f_vel[0, a], f_vel[1, a], f_vel[2, a]
@@ -281,22 +287,22 @@ def compute_acceleration(
         ay = 0.0
         az = 0.0
         for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            kz = neighbour_cell(cz, dz, nz, per_z)
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
             for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                ky = neighbour_cell(cy, dy, ny, per_y)
                 if ky < 0:
                     continue
                 row = (kz * ny + ky) * nx
-                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, per_x)
                 if x1 > x0:  # always true; keeps the loop bodies at one depth
                     p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
                     for kk in range(p1 - p0 + q1 - q0):
                         b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
-                        ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
-                        rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
+                        rx = min_image(xa - f_pos[0, b], len_x, per_x)
+                        ry = min_image(ya - f_pos[1, b], len_y, per_y)
+                        rz = min_image(za - f_pos[2, b], len_z, per_z)
                         r2 = rx * rx + ry * ry + rz * rz
                         if r2 >= support2 or b == a:
                             continue
@@ -320,9 +326,9 @@ def compute_acceleration(
                     p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
                     for kk in range(p1 - p0 + q1 - q0):
                         s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
-                        ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
-                        rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
+                        rx = min_image(xa - s_pos[0, s], len_x, per_x)
+                        ry = min_image(ya - s_pos[1, s], len_y, per_y)
+                        rz = min_image(za - s_pos[2, s], len_z, per_z)
                         r2 = rx * rx + ry * ry + rz * rz
                         if r2 >= support2:
                             continue
@@ -373,6 +379,9 @@ def compute_density_rate(
     """
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
+    # loop-invariant grid flags as locals, so the candidate loop does not reload them
+    per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
+    len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
     for a in prange(f_pos.shape[1]):
         xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
         vxa, vya, vza = f_vel[0, a], f_vel[1, a], f_vel[2, a]
@@ -382,22 +391,22 @@ def compute_density_rate(
         cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
         drho = 0.0
         for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            kz = neighbour_cell(cz, dz, nz, per_z)
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
             for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                ky = neighbour_cell(cy, dy, ny, per_y)
                 if ky < 0:
                     continue
                 row = (kz * ny + ky) * nx
-                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, per_x)
                 if x1 > x0:  # always true; keeps the loop bodies at one depth
                     p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
                     for kk in range(p1 - p0 + q1 - q0):
                         b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
-                        ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
-                        rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
+                        rx = min_image(xa - f_pos[0, b], len_x, per_x)
+                        ry = min_image(ya - f_pos[1, b], len_y, per_y)
+                        rz = min_image(za - f_pos[2, b], len_z, per_z)
                         r2 = rx * rx + ry * ry + rz * rz
                         if r2 >= support2 or b == a:
                             continue
@@ -415,9 +424,9 @@ def compute_density_rate(
                     p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
                     for kk in range(p1 - p0 + q1 - q0):
                         s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
-                        ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
-                        rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
+                        rx = min_image(xa - s_pos[0, s], len_x, per_x)
+                        ry = min_image(ya - s_pos[1, s], len_y, per_y)
+                        rz = min_image(za - s_pos[2, s], len_z, per_z)
                         r2 = rx * rx + ry * ry + rz * rz
                         if r2 >= support2:
                             continue
@@ -459,6 +468,9 @@ def apply_velocity_correction(
     """
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
+    # loop-invariant grid flags as locals, so the candidate loop does not reload them
+    per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
+    len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
     for a in prange(f_pos.shape[1]):
         xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
         cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
@@ -469,22 +481,22 @@ def apply_velocity_correction(
         dvy = 0.0
         dvz = 0.0
         for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            kz = neighbour_cell(cz, dz, nz, per_z)
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
             for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                ky = neighbour_cell(cy, dy, ny, per_y)
                 if ky < 0:
                     continue
                 row = (kz * ny + ky) * nx
-                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, per_x)
                 if x1 > x0:  # always true; keeps the loop bodies at one depth
                     p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
                     for kk in range(p1 - p0 + q1 - q0):
                         s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
-                        ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
-                        rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
+                        rx = min_image(xa - s_pos[0, s], len_x, per_x)
+                        ry = min_image(ya - s_pos[1, s], len_y, per_y)
+                        rz = min_image(za - s_pos[2, s], len_z, per_z)
                         r2 = rx * rx + ry * ry + rz * rz
                         if r2 >= support2:
                             continue
@@ -534,6 +546,9 @@ def shepard_density(
     """
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
+    # loop-invariant grid flags as locals, so the candidate loop does not reload them
+    per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
+    len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
     for a in prange(f_pos.shape[1]):
         xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
         cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
@@ -542,22 +557,22 @@ def shepard_density(
         num = 0.0
         den = 0.0
         for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            kz = neighbour_cell(cz, dz, nz, per_z)
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
             for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                ky = neighbour_cell(cy, dy, ny, per_y)
                 if ky < 0:
                     continue
                 row = (kz * ny + ky) * nx
-                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, per_x)
                 if x1 > x0:  # always true; keeps the loop bodies at one depth
                     p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
                     for kk in range(p1 - p0 + q1 - q0):
                         b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
-                        ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
-                        rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
+                        rx = min_image(xa - f_pos[0, b], len_x, per_x)
+                        ry = min_image(ya - f_pos[1, b], len_y, per_y)
+                        rz = min_image(za - f_pos[2, b], len_z, per_z)
                         r2 = rx * rx + ry * ry + rz * rz
                         if r2 >= support2:
                             continue
@@ -567,9 +582,9 @@ def shepard_density(
                     p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
                     for kk in range(p1 - p0 + q1 - q0):
                         s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
-                        ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
-                        rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
+                        rx = min_image(xa - s_pos[0, s], len_x, per_x)
+                        ry = min_image(ya - s_pos[1, s], len_y, per_y)
+                        rz = min_image(za - s_pos[2, s], len_z, per_z)
                         r2 = rx * rx + ry * ry + rz * rz
                         if r2 >= support2:
                             continue
@@ -609,6 +624,9 @@ def interpolate_fields(
     """
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
+    # loop-invariant grid flags as locals, so the candidate loop does not reload them
+    per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
+    len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
     for i in prange(points.shape[1]):
         xa, ya, za = points[0, i], points[1, i], points[2, i]
         cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
@@ -617,22 +635,22 @@ def interpolate_fields(
         sw = 0.0
         spw = 0.0
         for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            kz = neighbour_cell(cz, dz, nz, per_z)
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
             for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                ky = neighbour_cell(cy, dy, ny, per_y)
                 if ky < 0:
                     continue
                 row = (kz * ny + ky) * nx
-                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, per_x)
                 if x1 > x0:  # always true; keeps the loop bodies at one depth
                     p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
                     for kk in range(p1 - p0 + q1 - q0):
                         b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
-                        ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
-                        rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
+                        rx = min_image(xa - f_pos[0, b], len_x, per_x)
+                        ry = min_image(ya - f_pos[1, b], len_y, per_y)
+                        rz = min_image(za - f_pos[2, b], len_z, per_z)
                         r2 = rx * rx + ry * ry + rz * rz
                         if r2 >= support2:
                             continue
@@ -669,6 +687,9 @@ def compute_solid_forces(
     """
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
+    # loop-invariant grid flags as locals, so the candidate loop does not reload them
+    per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
+    len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
     for s in prange(s_pos.shape[1]):
         xs, ys, zs = s_pos[0, s], s_pos[1, s], s_pos[2, s]
         rho_s = s_rho[s]
@@ -680,23 +701,23 @@ def compute_solid_forces(
         fy = 0.0
         fz = 0.0
         for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            kz = neighbour_cell(cz, dz, nz, per_z)
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
             for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                ky = neighbour_cell(cy, dy, ny, per_y)
                 if ky < 0:
                     continue
                 row = (kz * ny + ky) * nx
-                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, per_x)
                 if x1 > x0:  # always true; keeps the loop bodies at one depth
                     p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
                     for kk in range(p1 - p0 + q1 - q0):
                         f = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
                         # r and v of the pair as seen from the fluid particle (a = f, b = s)
-                        rx = min_image(f_pos[0, f] - xs, box_len[0], periodic[0])
-                        ry = min_image(f_pos[1, f] - ys, box_len[1], periodic[1])
-                        rz = min_image(f_pos[2, f] - zs, box_len[2], periodic[2])
+                        rx = min_image(f_pos[0, f] - xs, len_x, per_x)
+                        ry = min_image(f_pos[1, f] - ys, len_y, per_y)
+                        rz = min_image(f_pos[2, f] - zs, len_z, per_z)
                         r2 = rx * rx + ry * ry + rz * rz
                         if r2 >= support2:
                             continue
@@ -738,6 +759,9 @@ def add_solid_correction_forces(
     """
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
+    # loop-invariant grid flags as locals, so the candidate loop does not reload them
+    per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
+    len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
     for s in prange(s_pos.shape[1]):
         xs, ys, zs = s_pos[0, s], s_pos[1, s], s_pos[2, s]
         cx = cell_coord(xs, grid_lo[0], grid_inv_cell[0], nx)
@@ -747,22 +771,22 @@ def add_solid_correction_forces(
         fy = 0.0
         fz = 0.0
         for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            kz = neighbour_cell(cz, dz, nz, per_z)
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
             for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                ky = neighbour_cell(cy, dy, ny, per_y)
                 if ky < 0:
                     continue
                 row = (kz * ny + ky) * nx
-                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, per_x)
                 if x1 > x0:  # always true; keeps the loop bodies at one depth
                     p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
                     for kk in range(p1 - p0 + q1 - q0):
                         f = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(f_pos[0, f] - xs, box_len[0], periodic[0])
-                        ry = min_image(f_pos[1, f] - ys, box_len[1], periodic[1])
-                        rz = min_image(f_pos[2, f] - zs, box_len[2], periodic[2])
+                        rx = min_image(f_pos[0, f] - xs, len_x, per_x)
+                        ry = min_image(f_pos[1, f] - ys, len_y, per_y)
+                        rz = min_image(f_pos[2, f] - zs, len_z, per_z)
                         r2 = rx * rx + ry * ry + rz * rz
                         if r2 >= support2:
                             continue
@@ -786,6 +810,9 @@ def count_neighbours(f_pos, f_cell_start, s_pos, s_cell_start, grid_lo, grid_inv
     """Diagnostic: number of fluid + solid neighbours within 2h of every fluid particle."""
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
+    # loop-invariant grid flags as locals, so the candidate loop does not reload them
+    per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
+    len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
     for a in prange(f_pos.shape[1]):
         xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
         cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
@@ -793,30 +820,30 @@ def count_neighbours(f_pos, f_cell_start, s_pos, s_cell_start, grid_lo, grid_inv
         cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
         n = 0
         for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            kz = neighbour_cell(cz, dz, nz, periodic[2])
+            kz = neighbour_cell(cz, dz, nz, per_z)
             if kz < 0 or (nz == 1 and dz != 0):
                 continue
             for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                ky = neighbour_cell(cy, dy, ny, periodic[1])
+                ky = neighbour_cell(cy, dy, ny, per_y)
                 if ky < 0:
                     continue
                 row = (kz * ny + ky) * nx
-                x0, x1, x2, x3 = x_cell_runs(cx, nx, periodic[0])
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, per_x)
                 if x1 > x0:  # always true; keeps the loop bodies at one depth
                     p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
                     for kk in range(p1 - p0 + q1 - q0):
                         b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
-                        ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
-                        rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
+                        rx = min_image(xa - f_pos[0, b], len_x, per_x)
+                        ry = min_image(ya - f_pos[1, b], len_y, per_y)
+                        rz = min_image(za - f_pos[2, b], len_z, per_z)
                         if rx * rx + ry * ry + rz * rz < support2 and b != a:
                             n += 1
                     p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
                     for kk in range(p1 - p0 + q1 - q0):
                         s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
-                        ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
-                        rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
+                        rx = min_image(xa - s_pos[0, s], len_x, per_x)
+                        ry = min_image(ya - s_pos[1, s], len_y, per_y)
+                        rz = min_image(za - s_pos[2, s], len_z, per_z)
                         if rx * rx + ry * ry + rz * rz < support2:
                             n += 1
         counts[a] = n
