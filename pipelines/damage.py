@@ -179,7 +179,8 @@ class DamageMonitor:
         if mound.shape[0]:
             dem.add_clump(mound, np.full(mound.shape[0], 0.5 * dx), density=st.density_kg_m3,
                           motion="fixed", name="mound")
-        body = ho.add_handover_body(dem, h, name="caisson")
+        body = ho.add_handover_body(dem, h, damping_time=scn.fem.qdem_damping_time_s,
+                                    name="caisson")
         tl = np.zeros(3)
         tl[:3] = [scn.tank.lower_m[0], 0.0, scn.tank.lower_m[2]]
         dem.add_plane(tl, (0.0, 0.0, 1.0), name="floor")

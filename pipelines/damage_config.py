@@ -72,6 +72,8 @@ class FemCheckConfig:
                                                            ge=1))
     fragment_interval_steps: int = field(default=20, metadata=meta(
         "steps between fragment speed samples", ge=1))
+    qdem_damping_time_s: float = field(default=2.0e-4, metadata=meta(
+        "Kelvin-Voigt time of the QDEM body [s] (about 5 % of critical in its first mode)", ge=0))
 
 
 def apply_damage_tables(data: dict[str, Any], source: str) -> dict[str, Any]:
