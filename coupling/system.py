@@ -42,6 +42,23 @@ MOTIONS = {"fixed": backend.FIXED, "prescribed": backend.PRESCRIBED, "dem": back
 SHAPES = {"box": backend.SHAPE_BOX, "cylinder": backend.SHAPE_CYLINDER,
           "sphere": backend.SHAPE_SPHERE}
 
+#: backend names of the coupling kernels (always the fluid system's backend).
+BACKENDS = ("cpu", "cuda")
+
+
+def load_backend(name: str):
+    """The coupling kernel module of backend ``name``; ``numba.cuda`` is imported only for "cuda".
+
+    The leak check (an output) always runs the CPU kernel on host copies.
+    """
+    if name == "cpu":
+        return backend
+    if name == "cuda":
+        from coupling.backends import cuda
+
+        return cuda
+    raise InputError(f"backend: expected one of {BACKENDS}, got {name!r}")
+
 
 @dataclass(frozen=True)
 class BodySpec:
