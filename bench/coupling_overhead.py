@@ -2,7 +2,8 @@
 
 Case: ``floating-box-2d`` at a fine spacing, the free box about 5 % of all particles. The plain
 step is ``FluidSystem.step`` with the same particles held fixed (no solid forces); the coupled
-step adds moving-solid sorting, pair-exact solid forces, the no-slip kick, the per-body reduction,
+step adds moving-solid sorting, pair-exact solid forces (the Adami no-slip wall velocity is in
+``sph_core`` and costs both alike), the per-body reduction,
 the DEM advance and the solid kinematics. Prints wall time per step, particle-steps per second
 (PSPS) and the overhead in %.
 

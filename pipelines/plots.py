@@ -143,3 +143,36 @@ def _save(fig, path: Path) -> Path:
     plt.close(fig)
     tmp.replace(path)
     return path
+
+
+def plot_drag_vs_re(table: Path, path: Path, body: str = "cylinder") -> Path:
+    """Measured C_d vs Re (CSV with columns Re, Cd) over the reference curve (log-log).
+
+    Args:
+        table: CSV written by ``bench/drag_vs_re.py`` or the drag validation tests.
+        path: PNG to write.
+        body: "cylinder" (Dennis & Chang 1970, doi:10.1017/S0022112070001428) or "sphere"
+            (Clift-Gauvin correlation, Clift, Grace & Weber 1978).
+    """
+    from coupling.drag import clift_gauvin, reference_cylinder
+
+    rows = [r for r in table.read_text().splitlines() if r and not r.startswith("#")]
+    data = list(csv.DictReader(rows))
+    fig, ax = plt.subplots(figsize=(5.5, 4.0))
+    if body == "sphere":
+        re_ref = [10 ** (k / 20.0) for k in range(-20, 61)]
+        ax.plot(re_ref, [clift_gauvin(r) for r in re_ref], "k-", label="Clift-Gauvin (1978)")
+    else:
+        re_ref, cd_ref = reference_cylinder()
+        ax.plot(re_ref, cd_ref, "ko-", label="Dennis & Chang (1970)")
+    if data:
+        ax.plot([float(r["Re"]) for r in data], [float(r["Cd"]) for r in data], "rs",
+                label="SPH-DEM (periodic array)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("Re = U D / nu")
+    ax.set_ylabel("C_d")
+    ax.set_title(f"{body} drag vs Reynolds number")
+    ax.legend()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return _save(fig, path)

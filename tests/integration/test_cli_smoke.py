@@ -15,6 +15,8 @@ COARSE = {
     "hydrostatic-2d": "0.02",
     "dam-break-3d": "0.05",
     "spheric-2": "0.05",
+    "cylinder-drag-2d": "2.0e-3",
+    "sphere-drag-3d": "2.5e-3",
 }
 
 

@@ -1,0 +1,97 @@
+"""Drag of a fixed body in a periodic box: the run loop, the mean drag coefficient, references.
+
+Case (``cylinder-drag-2d``, ``sphere-drag-3d``): a fixed cylinder or sphere of solid particles in a
+box periodic on every axis (a square/cubic array of bodies, pitch L). ``CoupledSystem`` holds the
+mean fluid velocity at U by a body-force feedback; the fluid starts at U everywhere, and
+nu = U D / Re. The drag F_x is the body's force column; its time mean over the second half of the
+run gives C_d = 2 F_x / (rho U^2 D) per unit length (2-D) or 2 F_x / (rho U^2 pi D^2 / 4) (3-D).
+
+References:
+    Dennis & Chang (1970), J. Fluid Mech. 42(3), 471-489, doi:10.1017/S0022112070001428
+        (steady cylinder drag, Re 5-100).
+    Clift, Grace & Weber (1978), Bubbles, Drops, and Particles, Academic Press (the Clift-Gauvin
+        sphere-drag correlation 24/Re (1 + 0.15 Re^0.687) + 0.42 / (1 + 42500 Re^-1.16)).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from coupling.coupling_math import drag_coefficient
+
+REFERENCE = Path(__file__).resolve().parents[1] / "pipelines" / "reference"
+
+
+def reference_cylinder() -> tuple[np.ndarray, np.ndarray]:
+    """(Re, C_d) of Dennis & Chang (1970) from ``cylinder_drag_dennis_chang_1970.csv``."""
+    return _table(REFERENCE / "cylinder_drag_dennis_chang_1970.csv", "Cd")
+
+
+def reference_sphere() -> tuple[np.ndarray, np.ndarray]:
+    """(Re, C_d) of the Clift-Gauvin correlation from ``sphere_drag_correlations.csv``."""
+    return _table(REFERENCE / "sphere_drag_correlations.csv", "CliftGauvin")
+
+
+def clift_gauvin(re: float) -> float:
+    """Clift-Gauvin sphere drag coefficient (Clift, Grace & Weber 1978) [-]."""
+    return 24.0 / re * (1.0 + 0.15 * re**0.687) + 0.42 / (1.0 + 42500.0 * re**-1.16)
+
+
+def _table(path: Path, column: str) -> tuple[np.ndarray, np.ndarray]:
+    rows = [r for r in path.read_text().splitlines() if r and not r.startswith("#")]
+    reader = csv.DictReader(rows)
+    data = [(float(r["Re"]), float(r[column])) for r in reader]
+    re, cd = (np.array(x) for x in zip(*data, strict=True))
+    return re, cd
+
+
+def reference_at(re: float, dim: int) -> float:
+    """Reference C_d at ``re``: log-log interpolation of the tables (3-D: the correlation)."""
+    if dim == 3:
+        return clift_gauvin(re)
+    table_re, table_cd = reference_cylinder()
+    return float(np.exp(np.interp(math.log(re), np.log(table_re), np.log(table_cd))))
+
+
+def run_drag(system, body: int, diameter: float, speed: float, rho: float, t_end: float,
+             average_from: float, log=None) -> dict:
+    """Advance ``system`` to ``t_end`` and return the time-mean drag coefficient.
+
+    Args:
+        system: a ``CoupledSystem`` holding the mean velocity U along x.
+        body: index of the fixed body.
+        diameter: D [m].
+        speed: U [m/s].
+        rho: rho0 [kg/m^3].
+        t_end: end time [s].
+        average_from: start of the averaging window [s].
+        log: optional callable(t, c_d of the last window) for progress.
+
+    Returns:
+        {"cd": C_d of the window-mean force, "mean_velocity": mean fluid U_x at the end [m/s],
+        "steps": n}.
+    """
+    dim = system.params.dim
+    frontal = diameter if dim == 2 else math.pi * diameter**2 / 4.0
+    impulse = 0.0
+    window = 0.0
+    mass = float(system.host("fluid", "mass").sum())
+    next_log = average_from
+    while system.time < t_end - 1e-12:
+        dt = system.step(dt_max=t_end - system.time)
+        if system.time > average_from:
+            impulse += system.body_force[body, 0] * dt
+            window += dt
+        if log is not None and system.time >= next_log:
+            log(system.time, drag_coefficient(impulse / max(window, 1e-300), rho, speed, frontal))
+            next_log += 0.1 * (t_end - average_from)
+    mean_u = float(system.total_momentum()[0] / mass)
+    return {
+        "cd": drag_coefficient(impulse / window, rho, speed, frontal),
+        "mean_velocity": mean_u,
+        "steps": system.step_count,
+    }
