@@ -130,7 +130,12 @@ class CoupledSystem:
         self.sph = fluid
         self.bodies = tuple(bodies)
         self.dem = dem
-        s = fluid.solids
+        self.coupling_kernels = load_backend(fluid.backend)
+        self.on_device = fluid.backend != "cpu"
+        if dem is not None and dem.backend != fluid.backend:
+            raise InputError(f"coupling: the DEM system runs on {dem.backend!r}, the fluid on "
+                             f"{fluid.backend!r}; both need the same backend")
+        s = fluid.solids.on_host(fluid.kernels)  # host copies (the arrays themselves on the CPU)
         ns = s.count
         self.id0 = int(s.ids.min()) if ns else 0
         if ns and int(s.ids.max()) - self.id0 + 1 != ns:
@@ -149,8 +154,7 @@ class CoupledSystem:
         self.body_disp = np.zeros((nb, 3))
         self.body_vel = np.zeros((nb, 3))
         self.body_acc = np.zeros((nb, 3))
-        self.body_force = np.zeros((nb, 3))
-        self.body_torque = np.zeros((nb, 3))
+        self.body_dem = np.full(nb, -1, dtype=np.int64)
         tag_by_id = np.full(ns, -1, dtype=np.int64)
         tag_by_id[local] = s.tag
         if any(b.motion == "dem" for b in self.bodies) and dem is None:
@@ -174,15 +178,20 @@ class CoupledSystem:
             if b.motion == "dem":
                 first = b.dem_first_sphere
                 if first < 0:  # default: the body's spheres in id order
-                    first = int(np.flatnonzero(dem.body_id == b.dem_body)[0])
+                    first = int(np.flatnonzero(dem.host("body_id") == b.dem_body)[0])
                 sph = first + np.arange(b.count)
-                if np.any(dem.body_id[sph] != b.dem_body):
+                if np.any(dem.host("body_id")[sph] != b.dem_body):
                     raise InputError(f"body '{b.name}': DEM spheres do not belong to body "
                                      f"{b.dem_body}")
                 self.sphere_of[lo:lo + b.count] = sph
+                self.body_dem[k] = b.dem_body
+                if self.on_device and not dem.host("body_rigid")[b.dem_body]:
+                    # the device keeps only rigid centres of mass (compute_body_centers)
+                    raise InputError(f"body '{b.name}': elastic (QDEM) coupled bodies run on the "
+                                     "cpu backend only")
         if wall_no_slip is not None and bool(wall_no_slip) != fluid.params.wall_no_slip:
             fluid.params = replace(fluid.params, wall_no_slip=bool(wall_no_slip))
-        self._q0 = None if dem is None else dem.body_quaternion.copy()
+        self._q0 = None if dem is None else dem.host("body_quaternion").copy()
         self.base_gravity = np.array(fluid.params.gravity, dtype=np.float64)
         self.hold_velocity = None
         self.held_acceleration = np.zeros(3)
@@ -192,8 +201,18 @@ class CoupledSystem:
             self.hold_velocity = np.array(hold_velocity, dtype=np.float64)
             self.hold_relaxation = float(hold_relaxation)
             self._fluid_mass = float(fluid.host("fluid", "mass").sum())
-        self._force_by_id = np.zeros((3, ns))
-        self._position_by_id = np.zeros((3, ns))
+        # Arrays the kernels take, by name: device copies on the GPU, the host arrays themselves
+        # (or new host buffers) on the CPU. Host copies of body_vel/disp/acc are authoritative
+        # (``_prescribe`` fills them, ``_upload`` copies them over).
+        k = fluid.kernels
+        self._device = {name: k.to_device(getattr(self, name)) for name in (
+            "ref_position", "sphere_of", "body_kind", "body_first", "body_count", "body_center",
+            "body_disp", "body_vel", "body_acc", "body_dem")}
+        for name, shape in (("body_force", (nb, 3)), ("body_torque", (nb, 3)),
+                            ("force_by_id", (3, ns)), ("position_by_id", (3, ns)),
+                            ("centers", (nb, 3)), ("no_spheres", (1, 3))):
+            self._device[name] = k.zeros(shape, np.float64)
+        self._prescribed = any(b.motion == "prescribed" for b in self.bodies)
         self._prescribe(self.time)
         self._update_kinematics(0.0)
 
@@ -229,7 +248,7 @@ class CoupledSystem:
         leaks = self.leaks()
         for k in np.flatnonzero(leaks):
             return f"{leaks[k]} fluid particle(s) inside body '{self.bodies[k].name}'"
-        if self.dem is not None and not np.all(np.isfinite(self.dem.body_position)):
+        if self.dem is not None and not np.all(np.isfinite(self.dem.host("body_position"))):
             return "non-finite DEM body position"
         return None
 
@@ -245,16 +264,26 @@ class CoupledSystem:
                     b.velocity[a], b.amplitude[a], b.period, t)
                 self.body_acc[k, a] = coupling_math.prescribed_acceleration(
                     b.amplitude[a], b.period, t)
+        if self._prescribed:
+            self._upload("body_disp", "body_vel", "body_acc")
+
+    def _upload(self, *names: str) -> None:
+        # host -> device copy of small per-body arrays; on the CPU the two are one array
+        for name in names:
+            mirror = self._device[name]
+            if mirror is not getattr(self, name):
+                mirror.copy_to_device(getattr(self, name))
 
     def _update_kinematics(self, inv_dt: float) -> None:
         s = self.sph.solids
-        g = self.sph.grid
-        dem_pos = self.dem.position if self.dem is not None else np.zeros((1, 3))
-        dem_vel = self.dem.velocity if self.dem is not None else np.zeros((1, 3))
-        backend.update_solid_kinematics(
-            s.ids, s.tag, self.id0, self.ref_position, self.sphere_of, self.body_kind,
-            self.body_disp, self.body_vel, self.body_acc, dem_pos, dem_vel, inv_dt, g.lower,
-            g.box_len, g.periodic, s.position, s.velocity, s.acceleration,
+        d = self._device
+        lower, _, _, periodic, box_len = self.sph.grid_args
+        dem_pos = self.dem.position if self.dem is not None else d["no_spheres"]
+        dem_vel = self.dem.velocity if self.dem is not None else d["no_spheres"]
+        self.coupling_kernels.update_solid_kinematics(
+            s.ids, s.tag, self.id0, d["ref_position"], d["sphere_of"], d["body_kind"],
+            d["body_disp"], d["body_vel"], d["body_acc"], dem_pos, dem_vel, inv_dt, lower,
+            box_len, periodic, s.position, s.velocity, s.acceleration,
         )
 
     # ---- the coupled step ----------------------------------------------------------------------
@@ -269,8 +298,10 @@ class CoupledSystem:
         if self.hold_velocity is not None:
             self._hold_mean_velocity()
         if self.dem is not None:
-            backend.scatter_external_force(s.ids, s.tag, self.id0, self.sphere_of, self.body_kind,
-                                           f.solid_force, self.dem.external_force)
+            d = self._device
+            self.coupling_kernels.scatter_external_force(
+                s.ids, s.tag, self.id0, d["sphere_of"], d["body_kind"], f.solid_force,
+                self.dem.external_force)
             t.start("dem")
             self.dem.advance(dt)
             t.start("coupling")
@@ -293,22 +324,42 @@ class CoupledSystem:
     def _reduce_loads(self) -> None:
         f = self.sph
         s = f.solids
-        g = f.grid
-        backend.scatter_by_id(s.ids, self.id0, f.solid_force, self._force_by_id)
-        backend.scatter_by_id(s.ids, self.id0, s.position, self._position_by_id)
-        backend.reduce_body_loads(
-            self.body_first, self.body_count, self._force_by_id, self._position_by_id,
-            self.body_centers(), g.box_len, g.periodic, self.body_force, self.body_torque,
+        d = self._device
+        ck = self.coupling_kernels
+        _, _, _, periodic, box_len = f.grid_args
+        ck.scatter_by_id(s.ids, self.id0, f.solid_force, d["force_by_id"])
+        ck.scatter_by_id(s.ids, self.id0, s.position, d["position_by_id"])
+        if self.on_device:  # reference points formed on the device (no CPU twin)
+            dem_position = self.dem.body_position if self.dem is not None else d["no_spheres"]
+            ck.compute_body_centers(d["body_kind"], d["body_center"], d["body_disp"],
+                                    d["body_dem"], dem_position, d["centers"])
+            centers = d["centers"]
+        else:
+            centers = self.body_centers()
+        ck.reduce_body_loads(
+            d["body_first"], d["body_count"], d["force_by_id"], d["position_by_id"], centers,
+            box_len, periodic, d["body_force"], d["body_torque"],
         )
 
     # ---- outputs -------------------------------------------------------------------------------
+    @property
+    def body_force(self) -> np.ndarray:
+        """(nb, 3) force of the fluid on every body in the last step [N] (GPU: a host copy)."""
+        return self.sph.kernels.to_host(self._device["body_force"])
+
+    @property
+    def body_torque(self) -> np.ndarray:
+        """(nb, 3) torque of the fluid about every body's reference point [N m] (GPU: a copy)."""
+        return self.sph.kernels.to_host(self._device["body_torque"])
+
     def body_centers(self) -> np.ndarray:
         """(nb, 3) current reference point of every body [m] (DEM: centre of mass)."""
         c = self.body_center + self.body_disp
         if self.dem is not None:
+            position = self.dem.host("body_position")
             for k, b in enumerate(self.bodies):
                 if b.motion == "dem":
-                    c[k] = self.dem.body_position[b.dem_body]
+                    c[k] = position[b.dem_body]
         return c
 
     def body_rotations(self) -> np.ndarray:
@@ -317,9 +368,10 @@ class CoupledSystem:
         if self.dem is not None:
             from dem_stage.system import quaternion_to_matrix
 
+            rigid, quaternion = self.dem.host("body_rigid"), self.dem.host("body_quaternion")
             for k, b in enumerate(self.bodies):
-                if b.motion == "dem" and self.dem.body_rigid[b.dem_body]:
-                    now = quaternion_to_matrix(self.dem.body_quaternion[b.dem_body])
+                if b.motion == "dem" and rigid[b.dem_body]:
+                    now = quaternion_to_matrix(quaternion[b.dem_body])
                     start = quaternion_to_matrix(self._q0[b.dem_body])
                     r[k] = now @ start.T
         return r
@@ -328,15 +380,16 @@ class CoupledSystem:
         """(nb, 3) velocity of every body's reference point [m/s]."""
         v = self.body_vel.copy()
         if self.dem is not None:
+            velocity = self.dem.host("body_velocity")
             for k, b in enumerate(self.bodies):
                 if b.motion == "dem":
-                    v[k] = self.dem.body_velocity[b.dem_body]
+                    v[k] = velocity[b.dem_body]
         return v
 
     def wall_force(self) -> np.ndarray:
         """(3,) force of the fluid on all fixed wall particles (tag -1) in the last step [N]."""
-        s = self.sph.solids
-        return self.sph.solid_force[:, s.tag < 0].sum(axis=1)
+        force = self.sph.kernels.to_host(self.sph.solid_force)
+        return force[:, self.sph.host("solids", "tag") < 0].sum(axis=1)
 
     def total_momentum(self) -> np.ndarray:
         """(3,) momentum of the fluid and of the free DEM bodies [kg m/s]."""
@@ -363,7 +416,7 @@ class CoupledSystem:
         f = self.sph
         inside = np.empty(f.fluid.count, dtype=np.int64)
         backend.count_inside_bodies(
-            f.fluid.position, self.body_shape[shaped],
+            f.host("fluid", "position"), self.body_shape[shaped],
             np.ascontiguousarray(self.body_centers()[shaped]),
             np.ascontiguousarray(self.body_rotations()[shaped]),
             np.ascontiguousarray(self.body_half[shaped] - margin),
