@@ -129,16 +129,19 @@ class CoupledCase:
         return self.base.tank_upper
 
     def system(self, backend: str = "cpu", precision: str = "float64") -> CoupledSystem:
-        """A fresh coupled system (fluid system with moving solids, DEM for free bodies)."""
-        if backend != "cpu" or precision != "float64":
-            raise ScenarioError("scenarios with [[body]]/[coupling] run on the cpu backend in "
-                                "float64 only")
+        """A fresh coupled system (fluid with moving solids, DEM for free bodies) on ``backend``.
+
+        On "cuda" the fluid, the DEM and the coupling kernels all keep their state on the device.
+        """
+        if precision != "float64":
+            raise ScenarioError("scenarios with [[body]]/[coupling] run in float64 only")
         scn = self.scenario
         dim = scn.dimension
         dx = scn.sph.particle_spacing_m
         fluid = self.fluid.copy()
         solids = self.solids.copy()
-        fs = FluidSystem(self.params, fluid, solids, solids_move=True, track_solid_forces=True)
+        fs = FluidSystem(self.params, fluid, solids, solids_move=True, track_solid_forces=True,
+                         backend=backend)
         dem = None
         specs = []
         free = [k for k, b in enumerate(self.bodies) if b.motion == "dem"]
@@ -150,7 +153,7 @@ class CoupledCase:
                                    friction=cfg.friction, reference_speed=cfg.reference_speed_m_s)
             planes = cfg.tank_planes
             dem = DemSystem(contact, gravity=gravity, planar=dim == 2,
-                            dt=None if (planes or len(free) > 1) else 1.0)
+                            dt=None if (planes or len(free) > 1) else 1.0, backend=backend)
             local = solids.ids - solids.ids.min()
             by_id = np.zeros((3, solids.count))
             by_id[:, local] = solids.position
@@ -293,11 +296,12 @@ class BodyProbeSet:
         """Scenario probes, then body columns (loads of the last step)."""
         values = self.inner.sample(system)
         centers = system.body_centers()
+        force, torque = system.body_force, system.body_torque  # host copies on the GPU
         tz = (2,) if self.dim == 2 else (0, 1, 2)
         for k, b in enumerate(self.bodies):
             if b.name == "tank":
                 continue
-            values += [float(system.body_force[k, a]) for a in range(self.dim)]
-            values += [float(system.body_torque[k, a]) for a in tz]
+            values += [float(force[k, a]) for a in range(self.dim)]
+            values += [float(torque[k, a]) for a in tz]
             values += [float(centers[k, a]) for a in range(self.dim)]
         return values
