@@ -21,6 +21,13 @@ alpha = 1 inside a solid particle's own volume (r <= dx/2), a C1 smoothstep to 0
 
 ``sph_core`` and ``dem_stage`` do not know each other; this module imports both.
 
+Backends: the coupling runs on the fluid system's backend (``load_backend``); on "cuda" the DEM
+system must be on "cuda" too, and the whole step (SPH step, load reduction, DEM sub-steps, solid
+kinematics) stays on the device. Host <-> device traffic per step: the fluid's dt maxima and the
+DEM status (both inside those systems), the prescribed body motion (nb x 3 values, uploaded after
+``_prescribe``), and with ``hold_velocity`` the fluid momentum and the solid-force sum. Outputs
+(``body_force``, ``body_centers``, ``leaks`` ...) are host copies made when called.
+
 References:
     Sakaguchi & Nishiura, velocity-correction SPH-DEM interaction (the source talk's method).
     Adami, Hu & Adams (2012), doi:10.1016/j.jcp.2012.05.005 (pressure of moving solid particles;
@@ -104,10 +111,12 @@ class CoupledSystem:
     """A ``FluidSystem`` whose solid particles are driven by bodies (DEM, prescribed or fixed).
 
     Args:
-        fluid: the fluid system, built with ``solids_move=True`` and ``track_solid_forces=True``.
+        fluid: the fluid system, built with ``solids_move=True`` and ``track_solid_forces=True``;
+            its backend ("cpu" or "cuda") is the coupling's.
         bodies: one ``BodySpec`` per body; solid particles with ``tag`` = -1 are fixed walls.
         dem: the DEM system of the "dem" bodies (None if there are none). Its gravity must be the
-            fluid's, and every sphere of a coupled body must match its solid particle.
+            fluid's, and every sphere of a coupled body must match its solid particle. Same backend
+            as the fluid; on "cuda" coupled DEM bodies must be rigid clumps.
         wall_no_slip: None keeps the fluid's ``params.wall_no_slip``; True/False selects it:
             ``sph_core``'s viscous term sees every solid particle at 2 v_s - v~_s (Adami et al.
             2012), no-slip on the solid surface; without it v_s leaves a slip length of order h.
