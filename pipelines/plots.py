@@ -11,6 +11,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
 
 from pipelines.output import ProbeLog  # noqa: E402
 from pipelines.scenario import Scenario  # noqa: E402
@@ -170,6 +171,9 @@ def plot_drag_vs_re(table: Path, path: Path, body: str = "cylinder") -> Path:
                 label="SPH-DEM (periodic array)")
     ax.set_xscale("log")
     ax.set_yscale("log")
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.set_xlabel("Re = U D / nu")
     ax.set_ylabel("C_d")
     ax.set_title(f"{body} drag vs Reynolds number")
