@@ -102,6 +102,9 @@ def validate_bodies(scn, source: str) -> None:
         if not any(c.hold_mean_velocity_m_s) and c.hold_mean_velocity_m_s:
             raise ScenarioError(f"{source}: key 'coupling.hold_mean_velocity_m_s': expected a "
                                 "non-zero velocity")
-        if not round_bodies and (c.reynolds_number > 0 or c.hold_relaxation_s == 0):
+        if not round_bodies and c.reynolds_number > 0:
             raise ScenarioError(f"{source}: key 'coupling.reynolds_number': needs a cylinder or "
                                 "sphere body (its diameter D)")
+        if not round_bodies and c.hold_relaxation_s == 0:
+            raise ScenarioError(f"{source}: key 'coupling.hold_relaxation_s': expected > 0 "
+                                "(no cylinder or sphere body gives D / |U|)")
