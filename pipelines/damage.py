@@ -18,7 +18,8 @@ Physics of each part:
   (max of Rankine and Mohr-Coulomb with tension cut-off; utilisation = index).
 - Hand-over: at the first check with failed cells the caisson becomes a QDEM body on an FCC
   lattice of the SPH spacing (``coupling.handover``: mass and momentum exact; failed cells not
-  bonded), resting on a fixed DEM clump of the mound's surface particles; its particles become
+  bonded), resting on a fixed DEM clump of the mound's surface particles (one seat sphere under
+  each base particle); its particles become
   the caisson's solid particles and the DEM drives them (``CoupledSystem`` body of motion "dem").
 
 References:
@@ -60,10 +61,11 @@ def subset(ps: ParticleSet, keep: np.ndarray) -> ParticleSet:
 
 
 def fragment_labels(tetrahedra: np.ndarray, alive: np.ndarray, n: int) -> np.ndarray:
-    """(n,) smallest particle index of the connected component of intact quadruples of each particle.
+    """(n,) lowest particle index of each particle's connected component of intact quadruples.
 
     Args:
-        tetrahedra: (m, 4) particle indices of the quadruples; alive: (m,) 1 = intact.
+        tetrahedra: (m, 4) particle indices of the quadruples.
+        alive: (m,) 1 = intact.
         n: number of particles.
     """
     label = np.arange(n)
@@ -82,6 +84,7 @@ class DamageMonitor:
     """Sink, FEM checks and hand-over of one run (see the module docstring)."""
 
     def __init__(self, scn, system) -> None:
+        """Set up from the scenario and the run's (coupled) system."""
         self.scn = scn
         self.dx = scn.sph.particle_spacing_m
         ts = scn.tsunami
@@ -175,7 +178,15 @@ class DamageMonitor:
         gravity = np.zeros(3)
         gravity[2] = -scn.sph.gravity_m_s2
         dem = DemSystem(contact, gravity=gravity)
+        # The mound's surface spheres off the footprint, and one seat sphere under every base
+        # particle of the lattice: point contacts between two unrelated lattices would load the
+        # base unevenly and break a weak body under its own weight (FEM utilisation 0.03).
         mound = self._mound_surface()
+        lo, hi = st.lower_m, st.upper_m
+        mound = mound[(mound[:, 0] < lo[0]) | (mound[:, 0] > hi[0])]
+        lat = h.lattice.positions
+        seats = lat[lat[:, 2] < lat[:, 2].min() + 1e-9 * dx] - np.array([0.0, 0.0, dx])
+        mound = np.vstack([mound, seats])
         if mound.shape[0]:
             dem.add_clump(mound, np.full(mound.shape[0], 0.5 * dx), density=st.density_kg_m3,
                           motion="fixed", name="mound")
@@ -232,7 +243,10 @@ class DamageMonitor:
         return p[:, near].T.copy()
 
     def _fragments(self, system) -> tuple[np.ndarray, ...]:
-        """Fragment of each particle (n,); per fragment mass, centre (k, 3), velocity (k, 3), quads."""
+        """Fragment of each particle (n,); per fragment mass, centre (k, 3), velocity (k, 3), quads.
+
+        Label propagation as in ``DemSystem.fragments``, vectorised over fragments (bincount).
+        """
         dem = system.dem
         ids = np.flatnonzero(dem.body_id == self._dem_body)
         elems = dem.element_body == self._dem_body
@@ -359,6 +373,7 @@ class DamageProbeSet:
                "caisson_failed_volume_fraction")
 
     def __init__(self, probes, monitor: DamageMonitor) -> None:
+        """Wrap the run's probe set."""
         self.inner = probes
         self.monitor = monitor
         extra = list(self.COLUMNS) if monitor.fem is not None else []

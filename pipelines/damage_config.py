@@ -33,7 +33,8 @@ from pipelines.errors import ScenarioError
 class TsunamiConfig:
     """Tsunami input of a flume (x = flow direction, vertical axis last)."""
 
-    kind: str = field(default="reservoir", metadata=meta("tsunami generator", choices=("reservoir",)))
+    kind: str = field(default="reservoir",
+                      metadata=meta("tsunami generator", choices=("reservoir",)))
     height_m: float = field(default=2.0, metadata=meta("reservoir water depth H [m]", gt=0))
     reservoir_length_m: float = field(default=4.0, metadata=meta("gate distance [m]", gt=0))
     still_water_m: float = field(default=0.0, metadata=meta("water depth past the gate [m]", ge=0))

@@ -29,6 +29,7 @@ def _start(out, *extra):
 
 
 def test_weak_caisson_fractures_c30_does_not(tmp_path):
+    """Same bore: the weak caisson fails and is handed over; the C30 one stays below 1."""
     runs = {"weak": _start(tmp_path / "weak"), "c30": _start(tmp_path / "c30", *C30)}
     for name, proc in runs.items():
         out, err = proc.communicate(timeout=400)
@@ -82,6 +83,7 @@ BAD = [
 
 @pytest.mark.parametrize(("extra", "message"), BAD)
 def test_bad_damage_input(cli, extra, message):
+    """One line, exit code 2, naming the key."""
     proc = cli("run", "breakwater-fixed", "--max-steps", "1", "--quiet", *extra)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
