@@ -13,7 +13,8 @@ V_MAX = FORCE * GAP**2 / (8.0 * NU)
 
 
 def profile_errors(overrides):
-    scn = load_scenario("poiseuille-2d", ["sph.particle_spacing_m=1.0e-4", *overrides])
+    # 20 particles across the gap (the built-in default); see README.md for the convergence
+    scn = load_scenario("poiseuille-2d", ["sph.particle_spacing_m=5.0e-5", *overrides])
     system = build_coupled_case(scn).system()
     errors = []
     for t in TIMES:
