@@ -20,6 +20,7 @@ class ProgressReporter:
         self._task = None
         self._t0 = 0.0
         self._last = 0.0
+        self._latest = (0.0, 0)
 
     def __enter__(self) -> ProgressReporter:
         if not self.quiet:
@@ -42,6 +43,7 @@ class ProgressReporter:
         """Report progress (rate-limited to a few refreshes per second)."""
         if self._progress is None:
             return
+        self._latest = (sim_time, steps)
         now = time.perf_counter()
         if now - self._last < 0.25:
             return
@@ -51,4 +53,6 @@ class ProgressReporter:
 
     def __exit__(self, *exc) -> None:
         if self._progress is not None:
+            self._last = 0.0  # the final state is always shown
+            self.update(*self._latest)
             self._progress.__exit__(*exc)
