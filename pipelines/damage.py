@@ -307,6 +307,11 @@ class DamageMonitor:
                 data["fragment_count"] = int(bonded.size)
                 data["loose_particles"] = int(mass.size - bonded.size)
                 data["loose_mass_kg"] = float(mass[quads == 0].sum())
+                loose = quads == 0
+                if loose.any():  # particles of failed quadruples, as one debris cloud
+                    data["loose_center_m"] = (
+                        (mass[loose, None] * com[loose]).sum(axis=0) / mass[loose].sum()).tolist()
+                    data["loose_peak_speed_m_s"] = float(peak[loose].max())
                 data["fragments"] = [
                     {"mass_kg": float(mass[i]), "final_position_m": com[i].tolist(),
                      "final_velocity_m_s": vel[i].tolist(), "peak_speed_m_s": float(peak[i]),

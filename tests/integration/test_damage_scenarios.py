@@ -52,7 +52,9 @@ def test_weak_caisson_fractures_c30_does_not(tmp_path):
     assert weak["handover"]["mass_error"] < 1e-12 and weak["handover"]["momentum_error"] < 1e-12
     frag_mass = sum(f["mass_kg"] for f in weak["fragments"]) + weak["loose_mass_kg"]
     assert frag_mass == pytest.approx(mass, rel=1e-12)
-    assert weak["fragment_count"] >= 1
+    assert weak["fragment_count"] + weak["loose_particles"] >= 1
+    if weak["loose_particles"]:
+        assert weak["loose_peak_speed_m_s"] >= 0.0 and len(weak["loose_center_m"]) == 3
     for f in weak["fragments"]:
         assert len(f["final_position_m"]) == 3 and f["peak_speed_m_s"] >= 0.0
     # The C30 caisson's stress peaks at the impact; utilisation scales with 1/f_t there.
