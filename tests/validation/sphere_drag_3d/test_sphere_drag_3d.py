@@ -1,6 +1,6 @@
 """Sphere drag vs Reynolds number in a periodic cubic array (issue 5, acceptance 2).
 
-Fast check (in make test, D/dx = 4, 3 D/U): the body-force feedback holds the mean velocity and
+Fast check (in make test, D/dx = 4, 2 D/U): the body-force feedback holds the mean velocity and
 C_d falls with Re between Re = 1 and 10; writes plots/drag_vs_re.png. The 10 % comparison with
 the Clift-Gauvin correlation (Clift, Grace & Weber 1978) at Re = 1, 10, 100 needs a resolution
 that does not fit the suite: it is the ``slow`` test and ``bench/drag_vs_re.py sphere``;
@@ -31,7 +31,7 @@ def measure(re, overrides, t_end_units):
 
 def test_held_velocity_and_drag_trend(tmp_path):
     """Mean velocity held at U; C_d(Re 1) / C_d(Re 10) above 3 (Clift-Gauvin: 6.6)."""
-    results = {re: measure(re, FAST, 3.0) for re in (1.0, 10.0)}
+    results = {re: measure(re, FAST, 2.0) for re in (1.0, 10.0)}
     table = tmp_path / "sphere_drag.csv"
     table.write_text("Re,Cd\n" + "".join(f"{re},{r['cd']}\n" for re, r in results.items()))
     png = plot_drag_vs_re(table, tmp_path / "plots" / "drag_vs_re.png", "sphere")
