@@ -29,7 +29,7 @@ $(STAMP): $(PY) pyproject.toml
 	@touch $(STAMP)
 
 run: $(STAMP)
-	$(VENV)/bin/tsunami run dam-break-2d --out runs/dam-break-2d
+	$(VENV)/bin/tsunami run breakwater-fracture --threads 2 --out runs/breakwater-fracture
 
 test: $(STAMP)
 	$(PY) -m pytest -q

@@ -90,10 +90,17 @@ class Runner:
         coupled = is_coupled(scenario)  # bodies: coupled SPH-DEM step (pipelines.coupled_case)
         if coupled and restart is not None and any(b.motion == "free" for b in scenario.body):
             raise ScenarioError("--restart: not supported for scenarios with free bodies")
+        if restart is not None and needs_monitor(scenario):
+            # the checkpoint holds the particles, not the FEM history or a hand-over's QDEM body
+            raise ScenarioError(
+                "--restart: not supported yet for structure scenarios ([structure]/[fem] tables);"
+                " run them again from the start"
+            )
         self.case: Case = (build_coupled_case if coupled else build_case)(scenario, source)
         self.system: FluidSystem = self.case.system(backend=backend, precision=precision)
         tl, tu = self.case.tank_lower, self.case.tank_upper
-        self.probes = ProbeSet(scenario.probe, scenario.dimension, tl, tu, scenario.sph.particle_spacing_m)
+        self.probes = ProbeSet(scenario.probe, scenario.dimension, tl, tu,
+                               scenario.sph.particle_spacing_m)
         if coupled:
             self.probes = BodyProbeSet(self.probes, self.system.bodies, scenario.dimension)
         self.monitor = None  # damage cases: sink, FEM checks, hand-over (pipelines.damage)
