@@ -11,7 +11,8 @@ import pytest
 
 from dem_stage import ContactModel, DemSystem
 
-DATA = Path(__file__).resolve().parents[4] / "shared" / "validation" / "chung_ooi_2011_hertz.csv"
+# the project copy of ../shared/validation/chung_ooi_2011_hertz.csv, shipped with the package
+DATA = Path(__file__).resolve().parents[3] / "pipelines" / "reference" / "chung_ooi_2011_hertz.csv"
 MATERIALS = {
     "glass": (4.8e10, 0.20, 2800.0),
     "limestone": (2.0e10, 0.25, 2500.0),
