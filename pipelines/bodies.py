@@ -3,7 +3,11 @@
 A body is a set of solid particles (boxes, cylinders, spheres) that is fixed, moves with a
 prescribed velocity (moving walls, plates, pistons) or is free (a rigid DEM clump driven by the
 fluid force, gravity and contacts). Every body gets force/torque and pose columns in probes.csv
-(``<name>_fx``, ``<name>_fy``[, ``_fz``], ``<name>_tz`` or ``_tx/_ty/_tz``, ``<name>_x`` ...).
+(``<name>_fx``, ``<name>_fy``[, ``_fz``], ``<name>_tz`` or ``_tx/_ty/_tz``, ``<name>_x`` ...; free
+bodies also ``<name>_tilt_deg``). ``[coupling] seat_planes_m`` adds horizontal DEM contact planes
+(normal up) at the given heights, e.g. the crest of a mound of fixed solid particles that a free
+caisson rests on (the fluid sees the mound's particles, the DEM the plane). A ``[[body]]`` key is
+overridden by name: ``--set body.caisson.density_kg_m3=1000``.
 """
 
 from __future__ import annotations
@@ -50,6 +54,7 @@ class CouplingConfig:
     youngs_modulus_pa: float = field(default=1.0e8, metadata=meta("DEM contact E [Pa]", gt=0))
     reference_speed_m_s: float = field(default=2.0, metadata=meta("DEM impact speed [m/s]", gt=0))
     tank_planes: bool = field(default=True, metadata=meta("DEM contact planes on the tank walls"))
+    seat_planes_m: tuple[float, ...] = ()  # heights of extra upward DEM planes (a mound crest) [m]
     hold_mean_velocity_m_s: tuple[float, ...] = ()
     hold_relaxation_s: float = field(default=0.0, metadata=meta(
         "relaxation time of the mean-velocity feedback [s]; 0 = D / |U| of the first round body",
@@ -89,6 +94,13 @@ def validate_bodies(scn, source: str) -> None:
         if b.motion != "prescribed" and (b.amplitude_m_s or b.period_s):
             raise ScenarioError(f"{where}': amplitude_m_s/period_s need motion = 'prescribed'")
     c = scn.coupling
+    if c is not None:
+        v = d - 1
+        for z in c.seat_planes_m:
+            if not scn.tank.lower_m[v] <= z < scn.tank.upper_m[v]:
+                raise ScenarioError(f"{source}: key 'coupling.seat_planes_m': {z} expected inside "
+                                    f"the tank {'xyz'[v]} range {scn.tank.lower_m[v]}.."
+                                    f"{scn.tank.upper_m[v]}")
     if c is not None and c.body_force_m_s2 and len(c.body_force_m_s2) != d:
         raise ScenarioError(f"{source}: key 'coupling.body_force_m_s2': expected {d} numbers")
     if c is not None and c.hold_mean_velocity_m_s and len(c.hold_mean_velocity_m_s) != d:

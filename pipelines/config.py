@@ -49,11 +49,25 @@ def apply_overrides(data: dict[str, Any], overrides: list[str], source: str) -> 
             value = raw.strip()  # a bare word: take it as a string
         node = out
         parts = key.split(".")
-        for part in parts[:-1]:
+        i = 0
+        while i < len(parts) - 1:
+            part = parts[i]
             nxt = node.setdefault(part, {})
+            if isinstance(nxt, list) and i + 1 < len(parts) - 1:
+                # an array of tables: the next part picks an element by its name or index,
+                # e.g. body.caisson.density_kg_m3=1000 or body.0.density_kg_m3=1000
+                sel = parts[i + 1]
+                hit = [t for t in nxt if isinstance(t, dict) and t.get("name") == sel]
+                if not hit and sel.isdigit() and int(sel) < len(nxt):
+                    hit = [nxt[int(sel)]]
+                if not hit or not isinstance(hit[0], dict):
+                    raise ScenarioError(f"{source}: --set {key}: no '{part}' table named {sel!r}")
+                nxt = hit[0]
+                i += 1
             if not isinstance(nxt, dict):
                 raise ScenarioError(f"{source}: --set {key}: '{part}' is not a table")
             node = nxt
+            i += 1
         node[parts[-1]] = value
     return out
 

@@ -180,6 +180,12 @@ class CoupledCase:
                     dem.add_plane(lo, n, name=f"tank {'xyz'[k]} min")
                     if not (k == dim - 1 and scn.tank.open_top):
                         dem.add_plane(hi, -n, name=f"tank {'xyz'[k]} max")
+            for z in cfg.seat_planes_m:  # a mound crest the free bodies rest on (normal up)
+                at = np.zeros(3)
+                at[dim - 1] = z
+                n = np.zeros(3)
+                n[dim - 1] = 1.0
+                dem.add_plane(at, n, name=f"seat {z:g}")
         else:
             specs = list(self.bodies)
         cfg = self.config
@@ -275,7 +281,9 @@ class BodyProbeSet:
     """The scenario's probes followed by force, torque and pose columns of every body.
 
     Columns per body: ``<name>_fx``, ``_fy`` (``_fz``) [N; N/m in 2-D], ``_tz`` (3-D: ``_tx``,
-    ``_ty``, ``_tz``) [N m], ``_x``, ``_y`` (``_z``) [m] of its reference point.
+    ``_ty``, ``_tz``) [N m], ``_x``, ``_y`` (``_z``) [m] of its reference point; free (DEM)
+    bodies also ``_tilt_deg``: the signed rotation since t = 0 about the flume's cross axis
+    (2-D: z, 3-D: y) [deg], positive when the top leans towards +x (3-D) / anticlockwise (2-D).
     """
 
     def __init__(self, probes: ProbeSet, bodies: list[BodySpec], dim: int) -> None:
@@ -290,6 +298,8 @@ class BodyProbeSet:
             if b.name == "tank":
                 continue
             names += [f"{b.name}_{c}" for c in self._cols]
+            if b.motion == "dem":
+                names.append(f"{b.name}_tilt_deg")
         self.names = names
 
     def sample(self, system: CoupledSystem) -> list[float]:
@@ -298,10 +308,26 @@ class BodyProbeSet:
         centers = system.body_centers()
         force, torque = system.body_force, system.body_torque  # host copies on the GPU
         tz = (2,) if self.dim == 2 else (0, 1, 2)
+        rot = None
         for k, b in enumerate(self.bodies):
             if b.name == "tank":
                 continue
             values += [float(force[k, a]) for a in range(self.dim)]
             values += [float(torque[k, a]) for a in tz]
             values += [float(centers[k, a]) for a in range(self.dim)]
+            if b.motion == "dem":
+                rot = system.body_rotations() if rot is None else rot
+                values.append(tilt_deg(rot[k], self.dim))
         return values
+
+
+def tilt_deg(rotation: np.ndarray, dim: int) -> float:
+    """Signed rotation angle [deg] of a (3, 3) rotation about the flume's cross axis.
+
+    3-D: about y, atan2(R_xz, R_zz) (the body's vertical axis leaning towards +x is positive);
+    2-D: about z, atan2(R_yx, R_xx).
+    """
+    r = rotation
+    if dim == 2:
+        return math.degrees(math.atan2(r[1, 0], r[0, 0]))
+    return math.degrees(math.atan2(r[0, 2], r[2, 2]))

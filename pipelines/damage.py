@@ -4,7 +4,9 @@ The runner calls ``DamageMonitor.after_step(system)`` after every step (it may r
 system: the hand-over replaces the caisson's solid particles by QDEM particles) and
 ``finish(out_dir, system)`` at the end, which does a last FEM check and writes ``damage.json``.
 Probe columns (``DamageProbeSet``): ``caisson_max_utilisation`` [-] of the last check and where
-(``caisson_util_x`` ... [m]), ``caisson_failed_volume_fraction`` [-], ``fluid_count``.
+(``caisson_util_x`` ... [m]), ``caisson_failed_volume_fraction`` [-], ``fluid_count``. With a free
+(DEM) body named ``caisson`` (breakwater-overturn) ``damage.json`` has its peak horizontal
+displacement ``displacement_m`` [m] and peak |tilt| ``tilt_deg`` [deg] (the study columns).
 
 Physics of each part:
 
@@ -101,6 +103,14 @@ class DamageMonitor:
         self.failed_volume_fraction = 0.0
         self._peak_speed = None
         self._dem_body = -1
+        # a free caisson (breakwater-overturn): its displacement and tilt for damage.json
+        bodies = getattr(system, "bodies", [])
+        self.k_free = next((k for k, b in enumerate(bodies)
+                            if b.name == "caisson" and b.motion == "dem"), None)
+        self.motion = None
+        if self.k_free is not None:
+            self.x0 = system.body_centers()[self.k_free].copy()
+            self.motion = {"displacement_m": 0.0, "tilt_deg": 0.0}
         st = scn.structure
         if st is not None:
             if st.fracture and any(b.motion == "free" for b in scn.body):
@@ -119,6 +129,8 @@ class DamageMonitor:
             if not keep.all():
                 self.removed += int(keep.size - keep.sum())
                 system.fluid = subset(f, keep)
+        if self.motion is not None:
+            self._track(system)
         if self.fem is not None:
             fcfg = self.scn.fem
             if self.handover is None and system.step_count % fcfg.check_interval_steps == 0:
@@ -126,6 +138,22 @@ class DamageMonitor:
             if self.handover is not None and system.step_count % fcfg.fragment_interval_steps == 0:
                 self._sample_fragments(system)
         return system
+
+    def _track(self, system) -> dict[str, Any]:
+        """Peak horizontal displacement [m] and peak |tilt| [deg] of the free caisson so far."""
+        from pipelines.coupled_case import tilt_deg
+
+        k = self.k_free
+        dim = self.scn.dimension
+        d = system.body_centers()[k] - self.x0
+        tilt = tilt_deg(system.body_rotations()[k], dim)
+        horiz = float(np.linalg.norm(d[:dim - 1]))
+        m = self.motion
+        m["displacement_m"] = max(m["displacement_m"], horiz)
+        m["tilt_deg"] = max(m["tilt_deg"], abs(tilt))
+        m["final_displacement_m"] = d.tolist()
+        m["final_tilt_deg"] = tilt
+        return m
 
     def _wetted(self, system) -> tuple[np.ndarray, np.ndarray]:
         s = system.solids
@@ -277,6 +305,8 @@ class DamageMonitor:
         if self.scn.tsunami is not None:
             ts = self.scn.tsunami
             data["tsunami"] = {"kind": ts.kind, "height_m": ts.height_m, "sink_x_m": self.sink_x}
+        if self.motion is not None:  # free caisson: peak displacement and |tilt| over the run
+            data.update(self._track(system))
         if self.fem is not None:
             st = self.scn.structure
             best = max(self.checks, key=lambda c: c["max_utilisation"])
@@ -410,6 +440,9 @@ def summary_lines(data: dict[str, Any]) -> list[str]:
                        f"{data['fragment_count']} fragments, {data.get('loose_particles', 0)} "
                        "loose particles" + (f"; largest {big['mass_kg']:.3g} kg, peak speed "
                                             f"{big['peak_speed_m_s']:.3g} m/s" if big else ""))
+    if "displacement_m" in data and "max_utilisation" not in data:
+        out.append(f"  caisson : peak displacement {data['displacement_m']:.3g} m, peak tilt "
+                   f"{data['tilt_deg']:.3g} deg")
     if data.get("fluid_removed_by_sink"):
         out.append(f"  sink    : {data['fluid_removed_by_sink']} fluid particles removed")
     return out
