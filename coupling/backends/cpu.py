@@ -13,6 +13,7 @@ Body kinds: ``FIXED`` (never moves), ``PRESCRIBED`` (wall or plate with imposed 
 from numba import njit, prange
 
 from coupling import coupling_math
+from sph_core.backends.cpu import min_image as _min_image  # the SPH grid's minimum image
 
 FIXED = 0
 PRESCRIBED = 1
@@ -27,16 +28,6 @@ def _wrap(x, lo, length, periodic):
     if periodic:
         x = lo + (x - lo) % length
     return x
-
-
-@_jit_inline
-def _min_image(d, length, periodic):
-    if periodic:
-        if d > 0.5 * length:
-            return d - length
-        if d < -0.5 * length:
-            return d + length
-    return d
 
 
 @njit(parallel=True, cache=True)
