@@ -183,17 +183,23 @@ class CoupledSystem:
             is relaxed towards its free-stream velocity (``relax_velocity_fringe``). With
             ``hold_velocity`` = the same U the two agree: in a periodic box the mean velocity of
             an incompressible flow is its flux per cross-section, which the fringe sets to U.
+        wall_forces: also form the fluid's force on the fixed wall particles (tag -1) every step
+            (``wall_force``). Off by default: the bodies need only their own particles' forces,
+            and walls are often most of the solid particles. ``hold_velocity`` turns it on (the
+            feedback replaces the momentum taken by every solid).
     """
 
     def __init__(
         self, fluid: FluidSystem, bodies: list[BodySpec] | tuple[BodySpec, ...],
         dem=None, wall_no_slip: bool | None = None, hold_velocity=None,
         hold_relaxation: float = 0.0, fringe: FringeSpec | None = None,
+        wall_forces: bool = False,
     ) -> None:
         if not (fluid.solids_move and fluid.track_solid_forces):
             raise InputError("coupling: the fluid system needs solids_move=True and "
                              "track_solid_forces=True")
         self.sph = fluid
+        fluid.track_wall_forces = bool(wall_forces or hold_velocity is not None)
         self.bodies = tuple(bodies)
         self.dem = dem
         self.coupling_kernels = load_backend(fluid.backend)
@@ -547,6 +553,9 @@ class CoupledSystem:
 
     def wall_force(self) -> np.ndarray:
         """(3,) force of the fluid on all fixed wall particles (tag -1) in the last step [N]."""
+        if not self.sph.track_wall_forces:
+            raise InputError("coupling: wall forces are not formed; build the CoupledSystem "
+                             "with wall_forces=True")
         force = self.sph.kernels.to_host(self.sph.solid_force)
         return force[:, self.sph.host("solids", "tag") < 0].sum(axis=1)
 

@@ -609,6 +609,8 @@ class DemSystem:
         self._allocate_history(max(int(self.contact.history_capacity), 1))
         # Contact detection is skipped when nothing can touch: one body, no walls, no fracture.
         self._needs_contacts = bool(nb > 1 or self._planes or np.any(self.body_self_contact))
+        # Sphere pairs can only touch between bodies or inside a breakable one; else planes only.
+        self._needs_pairs = bool(nb > 1 or np.any(self.body_self_contact))
         law = contact_math.CONTACT_LAWS[self.contact.law]
         self._law = law
         e = float(self.contact.restitution)
@@ -846,6 +848,11 @@ class DemSystem:
     def _build_cells(self) -> tuple[int, int, int, np.ndarray]:
         if self.on_device:
             return self._build_cells_device()
+        if not self._needs_pairs:
+            # planes only (one rigid body): an empty one-cell grid, the kernel finds no pairs
+            self._cell_of[:] = 0
+            self._cell_start = np.zeros(2, np.int64)
+            return 1, 1, 1, np.zeros(3)
         act = self.active.astype(bool)
         if not np.any(act):
             self._cell_of[:] = -1

@@ -148,10 +148,12 @@ class CoupledCase:
         """(3,) [m]."""
         return self.base.tank_upper
 
-    def system(self, backend: str = "cpu", precision: str = "float64") -> CoupledSystem:
+    def system(self, backend: str = "cpu", precision: str = "float64",
+               wall_forces: bool = False) -> CoupledSystem:
         """A fresh coupled system (fluid with moving solids, DEM for free bodies) on ``backend``.
 
         On "cuda" the fluid, the DEM and the coupling kernels all keep their state on the device.
+        ``wall_forces``: also form the force on the fixed walls (``CoupledSystem.wall_force``).
         """
         if precision != "float64":
             raise ScenarioError("scenarios with [[body]]/[coupling] run in float64 only")
@@ -227,7 +229,7 @@ class CoupledCase:
             fringe = FringeSpec(hold, cfg.fringe_start_m, cfg.fringe_length_m,
                                 cfg.fringe_relaxation_s or cfg.fringe_length_m / (8.0 * speed))
         return CoupledSystem(fs, specs, dem, hold_velocity=hold, hold_relaxation=tau,
-                             fringe=fringe)
+                             fringe=fringe, wall_forces=wall_forces)
 
     @property
     def diameter(self) -> float:

@@ -283,27 +283,48 @@ class CellList:
         count: number of particles.
         kernels: backend module holding the arrays (default CPU).
         grid_args: ``grid.args()`` as backend arrays (default: the host arrays, for the CPU).
+        reuse_unchanged: CPU only: keep the order when no particle changed cell since the last
+            sort (a stable sort of a sorted family is the identity, so the result is the same;
+            solid bodies move a fraction of a cell per step and mostly keep their cells).
     """
 
-    def __init__(self, grid: CellGrid, count: int, kernels=backend, grid_args=None) -> None:
+    def __init__(self, grid: CellGrid, count: int, kernels=backend, grid_args=None,
+                 reuse_unchanged: bool = False) -> None:
         self.grid = grid
         self.kernels = kernels
         self.grid_args = grid.args() if grid_args is None else grid_args
         self.cell_start = kernels.zeros(grid.n_cells + 1, dtype=np.int64)
         self._cell_id = kernels.empty(count, dtype=np.int64)
         self._order = kernels.empty(count, dtype=np.int64)
+        self.reuse_unchanged = reuse_unchanged
+        self._sorted_cell_id = None  # cell of every slot after the last sort (reuse_unchanged)
+        self._sorted_position = None
 
-    def sort(self, particles: ParticleSet) -> None:
-        """Sort ``particles`` by cell and refresh ``cell_start``."""
+    def sort(self, particles: ParticleSet, force: bool = False) -> None:
+        """Sort ``particles`` by cell and refresh ``cell_start``.
+
+        ``force``: sort even if ``reuse_unchanged`` finds the cells unchanged (new particles).
+        """
         n = particles.count
         k = self.kernels
         if self._cell_id.shape[0] != n:
             self._cell_id = k.empty(n, dtype=np.int64)
             self._order = k.empty(n, dtype=np.int64)
+            self._sorted_cell_id = None
         lower, inv_cell, n_axis = self.grid_args[:3]
         k.compute_cell_ids(particles.position, lower, inv_cell, n_axis, self._cell_id)
+        # (the position array is the one this list sorted: the family was not replaced since)
+        if (self.reuse_unchanged and not force and self._sorted_cell_id is not None
+                and particles.position is self._sorted_position
+                and k.same_ints(self._cell_id, self._sorted_cell_id)):
+            return
         k.counting_sort(self._cell_id, self.grid.n_cells, self._order, self.cell_start)
         particles.permute(self._order, k)
+        if self.reuse_unchanged:
+            if self._sorted_cell_id is None:
+                self._sorted_cell_id = k.empty(n, dtype=np.int64)
+            k.gather_ids(self._cell_id, self._order, self._sorted_cell_id)
+            self._sorted_position = particles.position
 
 
 class PhaseTimer:
@@ -339,6 +360,9 @@ class FluidSystem:
             the fluid on each solid particle (pressure, viscosity and the velocity-correction
             reaction), in the current (cell-sorted) order of ``solids``; map it to bodies through
             ``solids.tag``/``solids.ids``. The SPH-DEM coupling drives solid kinematics from it.
+            The attribute ``track_wall_forces`` (default True) selects whether fixed wall
+            particles (tag -1) get theirs too; False leaves their rows 0 and skips their
+            neighbour walks (a body's motion needs only its own particles' forces).
         backend: "cpu" (numba threads) or "cuda" (numba-cuda; particle arrays stay on the device
             between steps, read them with ``to_host``/``host``).
         precision: "float64" or "float32" working precision of the particle arrays.
@@ -371,7 +395,8 @@ class FluidSystem:
                           k.to_device(g.n, np.int64), k.to_device(g.periodic, np.int64),
                           k.to_device(g.box_len, dt))
         self.fluid_cells = CellList(self.grid, fluid.count, k, self.grid_args)
-        self.solid_cells = CellList(self.grid, solids.count, k, self.grid_args)
+        self.solid_cells = CellList(self.grid, solids.count, k, self.grid_args,
+                                    reuse_unchanged=backend == "cpu")
         self.norm = kernel_math.wendland_c2_norm(params.dim, params.h)
         self.gravity = k.to_device(np.array(params.gravity, dtype=np.float64), dt)
         self.time = 0.0
@@ -382,6 +407,7 @@ class FluidSystem:
         self.correction_share = k.to_device(np.ones(fluid.count), dt)
         self._solids_sorted = False
         self.track_solid_forces = track_solid_forces
+        self.track_wall_forces = True
         self.solid_force = k.zeros((3, solids.count), dt)
         self.solid_visc_velocity = k.zeros((3, solids.count), dt)  # 2 v_s - v~_s for viscosity
 
@@ -389,7 +415,7 @@ class FluidSystem:
         """Cell-sort the fluid, and the solids when they move (or were never sorted)."""
         self.fluid_cells.sort(self.fluid)
         if self.solids_move or not self._solids_sorted:
-            self.solid_cells.sort(self.solids)
+            self.solid_cells.sort(self.solids, force=not self._solids_sorted)
             self._solids_sorted = True
 
     def compute_pressures(self) -> None:
@@ -474,16 +500,23 @@ class FluidSystem:
             self.solid_force = self.kernels.zeros((3, s.count), self.dtype)
         self.kernels.compute_solid_forces(
             s.position, s.velocity, self.solid_visc_velocity, s.density, s.pressure, s.volume,
-            f.position, f.velocity, f.density, f.pressure, f.mass, self.fluid_cells.cell_start,
+            s.tag, self._min_force_tag, f.position, f.velocity, f.density, f.pressure, f.mass,
+            self.fluid_cells.cell_start,
             *self.grid_args, p.h, self.norm, p.viscosity, p.artificial_viscosity, p.sound_speed,
             self.solid_force,
         )
+
+    @property
+    def _min_force_tag(self) -> int:
+        # solids with a smaller tag get no force: -1 = every solid, 0 = bodies only
+        return -1 if self.track_wall_forces else 0
 
     def _add_correction_forces(self, v_pred: np.ndarray, dt: float) -> None:
         p = self.params
         f, s = self.fluid, self.solids
         self.kernels.add_solid_correction_forces(
-            s.position, s.velocity, s.volume, f.position, v_pred, f.mass, self.correction_share,
+            s.position, s.velocity, s.volume, s.tag, self._min_force_tag, f.position, v_pred,
+            f.mass, self.correction_share,
             self.fluid_cells.cell_start, *self.grid_args, p.h, self.norm, p.spacing, dt,
             self.solid_force,
         )

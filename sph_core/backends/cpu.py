@@ -137,6 +137,17 @@ def gather_values(src, order, dst):
         dst[i] = src[order[i]]
 
 
+@njit(cache=True)
+def same_ints(a, b):
+    """True if the (n,) int64 arrays ``a`` and ``b`` are equal (stops at the first difference)."""
+    if a.shape[0] != b.shape[0]:
+        return False
+    for i in range(a.shape[0]):
+        if a[i] != b[i]:
+            return False
+    return True
+
+
 @njit(parallel=True, cache=True)
 def gather_ids(src, order, dst):
     """dst[i] = src[order[i]] for an (n,) int64 array."""
@@ -668,8 +679,8 @@ def set_threads(n: int) -> None:
 
 @njit(parallel=True, cache=True)
 def compute_solid_forces(
-    s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, f_pos, f_vel, f_rho, f_p, f_mass,
-    f_cell_start,
+    s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, s_tag, min_tag, f_pos, f_vel, f_rho, f_p,
+    f_mass, f_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, mu, alpha_av, c0, force,
 ):
     """Pressure, viscous and artificial-viscosity force of the fluid on every solid particle.
@@ -681,6 +692,9 @@ def compute_solid_forces(
     Args:
         s_pos, s_vel: (3, ns) solid positions [m], velocities [m/s].
         s_rho, s_p, s_volume: (ns,) solid density, pressure [Pa], volume [m^3].
+        s_tag: (ns,) body index of every solid particle (-1: fixed wall).
+        min_tag: solids with s_tag < min_tag get force 0 without a neighbour walk (0: the
+            walls' force is not wanted; -1: every solid).
         f_pos, f_vel: (3, nf) fluid positions, velocities at the start of the step.
         f_rho, f_p, f_mass: (nf,) fluid density, pressure, mass.
         force: (3, ns) output [N].
@@ -691,6 +705,11 @@ def compute_solid_forces(
     per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
     len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
     for s in prange(s_pos.shape[1]):
+        if s_tag[s] < min_tag:
+            force[0, s] = 0.0
+            force[1, s] = 0.0
+            force[2, s] = 0.0
+            continue
         xs, ys, zs = s_pos[0, s], s_pos[1, s], s_pos[2, s]
         rho_s = s_rho[s]
         m_s = rho_s * s_volume[s]
@@ -744,7 +763,7 @@ def compute_solid_forces(
 
 @njit(parallel=True, cache=True)
 def add_solid_correction_forces(
-    s_pos, s_vel, s_volume, f_pos, f_vel_pred, f_mass, f_share, f_cell_start,
+    s_pos, s_vel, s_volume, s_tag, min_tag, f_pos, f_vel_pred, f_mass, f_share, f_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, dt, force,
 ):
     """Add the reaction of the velocity correction to the force on every solid particle.
@@ -753,6 +772,7 @@ def add_solid_correction_forces(
     solid receives the opposite impulse, divided by dt to give a force [N].
 
     Args:
+        s_tag, min_tag: solids with s_tag < min_tag are skipped (``compute_solid_forces``).
         f_vel_pred: (3, nf) fluid velocities v' before the correction [m/s].
         f_share: (nf,) the cap factor each fluid particle applied (``apply_velocity_correction``).
         dt: the step [s]. force: (3, ns) accumulated [N].
@@ -763,6 +783,8 @@ def add_solid_correction_forces(
     per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
     len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
     for s in prange(s_pos.shape[1]):
+        if s_tag[s] < min_tag:
+            continue
         xs, ys, zs = s_pos[0, s], s_pos[1, s], s_pos[2, s]
         cx = cell_coord(xs, grid_lo[0], grid_inv_cell[0], nx)
         cy = cell_coord(ys, grid_lo[1], grid_inv_cell[1], ny)

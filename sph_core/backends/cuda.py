@@ -1006,12 +1006,17 @@ def interpolate_fields(
 
 @cuda.jit
 def _solid_forces_kernel(
-    s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, f_pos, f_vel, f_rho, f_p, f_mass,
-    f_cell_start,
+    s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, s_tag, min_tag, f_pos, f_vel, f_rho, f_p,
+    f_mass, f_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, mu, alpha_av, c0, force,
 ):
     s = cuda.grid(1)
     if s >= s_pos.shape[1]:
+        return
+    if s_tag[s] < min_tag:
+        force[0, s] = 0.0
+        force[1, s] = 0.0
+        force[2, s] = 0.0
         return
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
@@ -1067,8 +1072,8 @@ def _solid_forces_kernel(
 
 
 def compute_solid_forces(
-    s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, f_pos, f_vel, f_rho, f_p, f_mass,
-    f_cell_start,
+    s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, s_tag, min_tag, f_pos, f_vel, f_rho, f_p,
+    f_mass, f_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, mu, alpha_av, c0, force,
 ) -> None:
     """Pressure, viscous and artificial-viscosity force of the fluid on every solid particle.
@@ -1078,6 +1083,7 @@ def compute_solid_forces(
     Args:
         s_pos, s_vel: (3, ns) solid positions [m], velocities [m/s].
         s_rho, s_p, s_volume: (ns,) solid density, pressure [Pa], volume [m^3].
+        s_tag, min_tag: solids with s_tag < min_tag get force 0 (the CPU kernel's rule).
         f_pos, f_vel: (3, nf) fluid positions, velocities at the start of the step.
         f_rho, f_p, f_mass: (nf,) fluid density, pressure, mass.
         force: (3, ns) output [N].
@@ -1087,8 +1093,8 @@ def compute_solid_forces(
         return
     r = _real(f_pos)
     _solid_forces_kernel[_blocks(n), THREADS_PER_BLOCK](
-        s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, f_pos, f_vel, f_rho, f_p, f_mass,
-    f_cell_start,
+        s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, s_tag, int(min_tag), f_pos, f_vel,
+        f_rho, f_p, f_mass, f_cell_start,
         grid_lo, grid_inv_cell, grid_n, periodic, box_len, r(h), r(norm), r(mu), r(alpha_av),
         r(c0), force,
     )
@@ -1096,11 +1102,11 @@ def compute_solid_forces(
 
 @cuda.jit
 def _correction_forces_kernel(
-    s_pos, s_vel, s_volume, f_pos, f_vel_pred, f_mass, f_share, f_cell_start,
+    s_pos, s_vel, s_volume, s_tag, min_tag, f_pos, f_vel_pred, f_mass, f_share, f_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, dt, force,
 ):
     s = cuda.grid(1)
-    if s >= s_pos.shape[1]:
+    if s >= s_pos.shape[1] or s_tag[s] < min_tag:
         return
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
@@ -1146,12 +1152,13 @@ def _correction_forces_kernel(
 
 
 def add_solid_correction_forces(
-    s_pos, s_vel, s_volume, f_pos, f_vel_pred, f_mass, f_share, f_cell_start,
+    s_pos, s_vel, s_volume, s_tag, min_tag, f_pos, f_vel_pred, f_mass, f_share, f_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, dt, force,
 ) -> None:
     """Add the reaction of the velocity correction to the force on every solid particle.
 
     Args:
+        s_tag, min_tag: solids with s_tag < min_tag are skipped.
         f_vel_pred: (3, nf) fluid velocities v' before the correction [m/s].
         f_share: (nf,) the cap factor each fluid particle applied (``apply_velocity_correction``).
         dt: the step [s]. force: (3, ns) accumulated [N].
@@ -1161,7 +1168,8 @@ def add_solid_correction_forces(
         return
     r = _real(f_pos)
     _correction_forces_kernel[_blocks(n), THREADS_PER_BLOCK](
-        s_pos, s_vel, s_volume, f_pos, f_vel_pred, f_mass, f_share, f_cell_start,
+        s_pos, s_vel, s_volume, s_tag, int(min_tag), f_pos, f_vel_pred, f_mass, f_share,
+        f_cell_start,
         grid_lo, grid_inv_cell, grid_n, periodic, box_len, r(h), r(norm), r(spacing), r(dt),
         force,
     )

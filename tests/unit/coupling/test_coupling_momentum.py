@@ -36,7 +36,7 @@ artificial_viscosity = 0.05
 def test_fluid_body_wall_momentum_conserved(tmp_path):
     path = tmp_path / "momentum.toml"
     path.write_text(CASE)
-    system = build_coupled_case(load_scenario(str(path))).system()
+    system = build_coupled_case(load_scenario(str(path))).system(wall_forces=True)
     p0 = system.total_momentum().copy()
     scale = abs(system.dem.body_mass[0]) * 0.3
     wall_impulse = np.zeros(3)

@@ -69,7 +69,8 @@ def systems(tmp_path_factory):
     path = tmp_path_factory.mktemp("coupled") / "coupled-parity.toml"
     path.write_text(CASE)
     case = build_coupled_case(load_scenario(str(path)))
-    cpu, gpu = case.system(backend="cpu"), case.system(backend="cuda")
+    cpu = case.system(backend="cpu", wall_forces=True)
+    gpu = case.system(backend="cuda", wall_forces=True)
     dts = [(cpu.step(), gpu.step()) for _ in range(STEPS)]
     return cpu, gpu, dts
 
