@@ -42,6 +42,7 @@ def _state(system):
 
 
 def test_skipped_walls_and_kept_order_change_nothing():
+    """Bitwise the same state with the shortcuts on and off; the walls' rows are 0 when off."""
     fast, resorted_fast = _run(wall_forces=False, reuse=True)
     full, resorted_full = _run(wall_forces=True, reuse=False)
     assert resorted_full == STEPS  # without reuse every step permutes (new arrays)
