@@ -235,36 +235,50 @@ def _save(fig, path: Path) -> Path:
 
 
 def plot_drag_vs_re(table: Path, path: Path, body: str = "cylinder") -> Path:
-    """Measured C_d vs Re (CSV with columns Re, Cd) over the reference curve (log-log).
+    """Measured C_d vs Re over the reference curve and its +-10 % band (log-log).
 
     Args:
-        table: CSV written by ``bench/drag_vs_re.py`` or the drag validation tests.
+        table: CSV with columns Re, Cd and optionally Cd_corrected (``pipelines.drag_study``
+            ``write_table``: ``bench/drag_vs_re.py`` and the drag validation tests).
         path: PNG to write.
         body: "cylinder" (Dennis & Chang 1970, doi:10.1017/S0022112070001428) or "sphere"
             (Clift-Gauvin correlation, Clift, Grace & Weber 1978).
     """
-    from coupling.drag import clift_gauvin, reference_cylinder
+    from coupling.drag import clift_gauvin, reference_at, reference_cylinder
 
     rows = [r for r in table.read_text().splitlines() if r and not r.startswith("#")]
     data = list(csv.DictReader(rows))
+    dim = 3 if body == "sphere" else 2
     fig, ax = plt.subplots(figsize=(5.5, 4.0))
     if body == "sphere":
         re_ref = [10 ** (k / 20.0) for k in range(-20, 61)]
         ax.plot(re_ref, [clift_gauvin(r) for r in re_ref], "k-", label="Clift-Gauvin (1978)")
     else:
         re_ref, cd_ref = reference_cylinder()
+        re_ref = list(re_ref)
         ax.plot(re_ref, cd_ref, "ko-", label="Dennis & Chang (1970)")
-    if data:
-        ax.plot([float(r["Re"]) for r in data], [float(r["Cd"]) for r in data], "rs",
-                label="SPH-DEM (periodic cell)")
+    ax.fill_between(re_ref, [0.9 * reference_at(r, dim) for r in re_ref],
+                    [1.1 * reference_at(r, dim) for r in re_ref], color="0.85",
+                    label="reference +-10 %")
+    re = [float(r["Re"]) for r in data]
+    raw = [float(r["Cd"]) for r in data]
+    corrected = [float(r["Cd_corrected"]) for r in data if r.get("Cd_corrected")]
+    if data and corrected and corrected != raw:
+        ax.plot(re, raw, "rs", mfc="none", label="SPH-DEM, raw")
+        ax.plot(re, corrected, "rs", label="SPH-DEM, blockage-corrected (Allen & Vincenti 1944)")
+    elif data:
+        ax.plot(re, raw, "rs", label="SPH-DEM (periodic cell)")
     ax.set_xscale("log")
     ax.set_yscale("log")
+    if body == "cylinder":  # less than a decade: label the values themselves
+        ax.set_xticks([10, 15, 20, 30, 40])
+        ax.set_yticks([1.0, 1.5, 2.0, 3.0, 4.0])
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
         axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.set_xlabel("Re = U D / nu")
     ax.set_ylabel("C_d")
-    ax.set_title(f"{body} drag vs Reynolds number")
-    ax.legend()
+    ax.set_title(f"{body} drag vs Reynolds number (periodic cell, fringe inflow)", fontsize=9)
+    ax.legend(fontsize=7)
     path.parent.mkdir(parents=True, exist_ok=True)
     return _save(fig, path)

@@ -1,39 +1,64 @@
 """Cylinder drag vs Reynolds number, periodic box with a fringe inflow (issue 5, acceptance 2).
 
-Fast check (in make test): a small cell (10 D x 6 D, D/dx = 4, 7 D/U) in which the wake reaches
-the fringe band within the run. It asserts that the band wipes the wake out (the inflow is the
-free stream again), that the mean velocity stays at U, and that C_d(Re 10) / C_d(Re 40) is near
-Dennis & Chang's 1.87; writes drag_vs_re.png. The 10 % comparison with Dennis & Chang (1970) at
-the scenario's cell (20 D x 16 D, D/dx = 10, 16 D/U, Allen & Vincenti 1944 blockage correction)
-is the ``slow`` test; README.md has the measured values.
+In make test: the scenario ``cylinder-drag-2d`` as shipped (16 D x 12 D, D/dx = 10, 12 D/U, C_d
+over 4-12 D/U) at Re = 10, 20 and 40, in parallel one-thread processes; the C_d corrected for
+the lateral blockage D/W = 1/12 (Allen & Vincenti 1944) must be within 10 % of Dennis & Chang
+(1970); writes drag_vs_re.png. A second fast test checks that the fringe band wipes the wake out
+(a small cell in which the wake reaches the band within the run). The ``slow`` test repeats the
+comparison in a wider cell (20 D x 16 D, blockage 1/16, c0 = 15 U, 16 D/U); README.md has the
+measured values of both.
 """
 
-import math
+import os
 
 import numpy as np
 import pytest
 
-from coupling.drag import blockage_corrected_cd, reference_at, run_drag
+from coupling.drag import run_drag
 from pipelines.coupled_case import build_coupled_case, round_body_diameter
+from pipelines.drag_study import measure_drag_many, write_table
 from pipelines.plots import plot_drag_vs_re
 from pipelines.scenario import load_scenario
 
 TOL = 0.10  # relative C_d error, issue 5 acceptance 2
-# small cell: fringe band 7.5-10 D, the cylinder 3 D downstream of it
-FAST = ["sph.particle_spacing_m=2.5e-3", "tank.upper_m=[0.1,0.06]",
-        "fluid.water.upper_m=[0.1,0.06]", "body.cylinder.center_m=[0.03,0.03]",
-        "coupling.fringe_start_m=0.075", "coupling.fringe_length_m=0.025"]
+REYNOLDS = [10.0, 20.0, 40.0]
+# small cell: fringe band 7.5-10 D, the cylinder 3 D downstream of it, D/dx = 4
+SMALL = ["sph.particle_spacing_m=2.5e-3", "tank.upper_m=[0.1,0.06]",
+         "fluid.water.upper_m=[0.1,0.06]", "body.cylinder.center_m=[0.03,0.03]",
+         "coupling.fringe_start_m=0.075", "coupling.fringe_length_m=0.025",
+         "sph.expected_max_speed_m_s=0.015"]
+# the wider cell (blockage 1/16) of the slow comparison
+WIDE = ("tank.upper_m=[0.2,0.16]", "fluid.water.upper_m=[0.2,0.16]",
+        "body.cylinder.center_m=[0.06,0.08]", "coupling.fringe_start_m=0.17",
+        "sph.expected_max_speed_m_s=0.015")
 
 
-def measure(re, overrides, t_end_units):
-    """C_d of one run of t_end_units D/U (second-half mean), the system and the scenario."""
-    scn = load_scenario("cylinder-drag-2d", [f"coupling.reynolds_number={re}", *overrides])
-    system = build_coupled_case(scn).system()
-    d = round_body_diameter(scn)
-    u = scn.coupling.hold_mean_velocity_m_s[0]
-    k = [b.name for b in system.bodies].index("cylinder")
-    t_end = t_end_units * d / u
-    return run_drag(system, k, d, u, scn.sph.rho0_kg_m3, t_end, 0.5 * t_end), system, scn
+def _compare(rows, tmp_path):
+    table = write_table(rows, tmp_path / "cylinder_drag.csv")
+    png = plot_drag_vs_re(table, tmp_path / "plots" / "drag_vs_re.png", "cylinder")
+    assert png.stat().st_size > 0
+    for r in rows:
+        print(f"Re {r['Re']:g}: C_d {r['Cd']:.3f} raw, {r['Cd_corrected']:.3f} corrected vs "
+              f"Dennis & Chang {r['reference']:.3f}: {100 * r['error_corrected']:+.1f} % "
+              f"(raw {100 * r['error']:+.1f} %), mean U {r['mean_velocity_m_s']:.6f} m/s, "
+              f"{r['particles']} particles, {r['steps']} steps, {r['wall_s']:.0f} s")
+    for r in rows:
+        assert abs(r["mean_velocity_m_s"] / 0.01 - 1.0) < 5e-3  # the drive holds U
+        assert abs(r["error_corrected"]) < TOL, r["Re"]
+
+
+def test_cylinder_drag_matches_dennis_chang(tmp_path):
+    """Blockage-corrected C_d within 10 % of Dennis & Chang (1970) at Re = 10, 20, 40."""
+    rows = measure_drag_many("cylinder", REYNOLDS, workers=min(3, os.cpu_count() or 1))
+    _compare(rows, tmp_path)
+
+
+@pytest.mark.slow
+def test_cylinder_drag_wide_cell(tmp_path):
+    """The same comparison in a 20 D x 16 D cell (blockage 1/16), 16 D/U."""
+    rows = measure_drag_many("cylinder", REYNOLDS, WIDE, 16.0,
+                             workers=min(3, os.cpu_count() or 1))
+    _compare(rows, tmp_path)
 
 
 def streamwise_deficit(system, lower, upper, width, speed, bins=6):
@@ -46,45 +71,21 @@ def streamwise_deficit(system, lower, upper, width, speed, bins=6):
     return float(np.max(np.abs(speed - means)) / speed)
 
 
-def test_fringe_restores_the_free_stream_and_drag_trend(tmp_path):
-    """The wake entering the band leaves it uniform; C_d(10)/C_d(40) near 1.87."""
-    results = {}
-    for re in (10.0, 40.0):
-        r, system, scn = measure(re, FAST, 7.0)
-        c = scn.coupling
-        d, u = round_body_diameter(scn), c.hold_mean_velocity_m_s[0]
-        width = scn.tank.upper_m[1]
-        entering = streamwise_deficit(system, c.fringe_start_m - 1.5 * d,
-                                      c.fringe_start_m - 0.5 * d, width, u)
-        # the last quarter of the band (full strength, then the falling ramp)
-        leaving = streamwise_deficit(system, c.fringe_start_m + 0.6 * c.fringe_length_m,
-                                     c.fringe_start_m + c.fringe_length_m, width, u)
-        print(f"Re {re:g}: C_d {r['cd']:.3f} (reference {reference_at(re, 2):.3f}, not "
-              f"compared in this cell), mean U {r['mean_velocity']:.6f} m/s, wake deficit "
-              f"entering the fringe {entering:.3f}, leaving {leaving:.3f}")
-        assert entering > 0.2  # the wake has reached the band
-        assert leaving < 0.25 * entering
-        assert math.isfinite(r["cd"]) and r["cd"] > 0
-        results[re] = r
-    table = tmp_path / "cylinder_drag.csv"
-    table.write_text("Re,Cd\n" + "".join(f"{re},{r['cd']}\n" for re, r in results.items()))
-    png = plot_drag_vs_re(table, tmp_path / "plots" / "drag_vs_re.png", "cylinder")
-    assert png.stat().st_size > 0
-    # C_d(10) / C_d(40) is 1.87 in Dennis & Chang; a drag independent of Re would give 1
-    ratio = results[10.0]["cd"] / results[40.0]["cd"]
-    assert 1.4 < ratio < 2.4
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("re", [10.0, 20.0, 40.0])
-def test_cylinder_drag_matches_dennis_chang(re):
-    """Blockage-corrected C_d within 10 % of Dennis & Chang (1970): 20 D x 16 D, D/dx 10, 16 D/U."""
-    r, _, scn = measure(re, [], 16.0)
-    d = round_body_diameter(scn)
-    width = scn.tank.upper_m[1] - scn.tank.lower_m[1]
-    cd = blockage_corrected_cd(r["cd"], d, width)
-    ref = reference_at(re, 2)
-    err = cd / ref - 1.0
-    print(f"Re {re:g}: C_d {r['cd']:.3f} raw, {cd:.3f} corrected (D/W = {d / width:.4f}) vs "
-          f"Dennis & Chang {ref:.3f}: {100 * err:+.1f} %")
-    assert abs(err) < TOL
+def test_fringe_restores_the_free_stream():
+    """The wake entering the band (small cell, 7 D/U, Re 40) leaves it uniform."""
+    scn = load_scenario("cylinder-drag-2d", ["coupling.reynolds_number=40", *SMALL])
+    system = build_coupled_case(scn).system()
+    c = scn.coupling
+    d, u = round_body_diameter(scn), c.hold_mean_velocity_m_s[0]
+    k = [b.name for b in system.bodies].index("cylinder")
+    r = run_drag(system, k, d, u, scn.sph.rho0_kg_m3, 7.0 * d / u, 3.5 * d / u)
+    width = scn.tank.upper_m[1]
+    entering = streamwise_deficit(system, c.fringe_start_m - 1.5 * d,
+                                  c.fringe_start_m - 0.5 * d, width, u)
+    # the last 40 % of the band (full strength, then the falling ramp)
+    leaving = streamwise_deficit(system, c.fringe_start_m + 0.6 * c.fringe_length_m,
+                                 c.fringe_start_m + c.fringe_length_m, width, u)
+    print(f"wake deficit entering the fringe {entering:.3f}, leaving {leaving:.3f}; "
+          f"mean U {r['mean_velocity']:.6f} m/s")
+    assert entering > 0.2  # the wake has reached the band
+    assert leaving < 0.25 * entering
