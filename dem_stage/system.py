@@ -875,7 +875,9 @@ class DemSystem:
             self._cell_of,
         )
         n_cells = int(np.prod(dims)) + 1
-        if getattr(self, "_cell_start", None) is None or self._cell_start.shape[0] != n_cells:
+        # (the planes-only and no-active branches leave a 2-slot _cell_start and no _cell_fill)
+        if (getattr(self, "_cell_fill", None) is None or self._cell_fill.shape[0] != n_cells
+                or self._cell_start.shape[0] != n_cells):
             self._cell_start = np.zeros(n_cells, np.int64)
             self._cell_fill = np.zeros(n_cells, np.int64)
         cpu.sort_by_cell(self._cell_of, self._cell_start, self._cell_fill, self._sorted)

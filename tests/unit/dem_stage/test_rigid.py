@@ -127,3 +127,28 @@ def test_thousands_of_bodies():
     assert np.all(s.position[bottom, 2] > 0.009)
     assert np.all(s.velocity[bottom, 2] > -0.2)
     assert np.all(s.velocity[~bottom, 2] < -0.25)
+
+
+def test_lone_clump_on_planes_needs_no_pair_grid():
+    """One rigid clump bouncing on a floor: the planes-only path (no sphere cell grid) gives
+    bitwise the trajectory of the general path, and the clump does bounce off the plane."""
+    def drop(force_pairs: bool):
+        contact = ContactModel(law="hertz", restitution=0.5, friction=0.4, reference_speed=2.0)
+        s = DemSystem(contact, gravity=(0, 0, -9.81))
+        s.add_plane([0, 0, 0], [0, 0, 1])
+        s.add_clump([[0, 0, 0.1], [0.05, 0, 0.12]], [0.03, 0.02], density=2000.0,
+                    youngs_modulus=1e7, velocity=(0.2, 0, -1.0), omega=(0, 2.0, 0))
+        s.finalize()
+        assert not s._needs_pairs
+        s._needs_pairs = force_pairs
+        heights = []
+        for _ in range(40):
+            s.advance(5e-3)
+            heights.append(s.body_position[0, 2])
+        return s, np.array(heights)
+
+    fast, z_fast = drop(False)
+    full, z_full = drop(True)
+    assert np.array_equal(z_fast, z_full)
+    assert np.array_equal(fast.body_quaternion, full.body_quaternion)
+    assert np.any(np.diff(z_fast) > 0)  # it came back up: the plane contact acted
