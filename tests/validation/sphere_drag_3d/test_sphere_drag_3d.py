@@ -36,7 +36,9 @@ def test_held_velocity_and_drag_trend(tmp_path):
     assert rows[0]["Cd"] / rows[1]["Cd"] > 3.0
 
 
-MEASURED_FAILING = {100.0: "measured C_d 1.414 vs 1.094 (+29.3 %) at D/dx = 4"}
+# README.md, "Measured": the cases measured to fail, with their error
+MEASURED_FAILING = {
+    100.0: "measured C_d 1.414 vs 1.094 (+29.3 %, mean over 5-10 D/U) at D/dx = 4"}
 
 
 @pytest.mark.slow
