@@ -9,7 +9,6 @@ comparison in a wider cell (20 D x 16 D, blockage 1/16, c0 = 15 U, 16 D/U); READ
 measured values of both.
 """
 
-import os
 
 import numpy as np
 import pytest
@@ -49,7 +48,8 @@ def _compare(rows, tmp_path):
 
 def test_cylinder_drag_matches_dennis_chang(tmp_path):
     """Blockage-corrected C_d within 10 % of Dennis & Chang (1970) at Re = 10, 20, 40."""
-    rows = measure_drag_many("cylinder", REYNOLDS, workers=min(3, os.cpu_count() or 1))
+    # three one-thread runs at once: on 2 cores they end together (two rounds would take 2 x)
+    rows = measure_drag_many("cylinder", REYNOLDS, workers=len(REYNOLDS))
     _compare(rows, tmp_path)
 
 
@@ -57,7 +57,7 @@ def test_cylinder_drag_matches_dennis_chang(tmp_path):
 def test_cylinder_drag_wide_cell(tmp_path):
     """The same comparison in a 20 D x 16 D cell (blockage 1/16), 16 D/U."""
     rows = measure_drag_many("cylinder", REYNOLDS, WIDE, 16.0,
-                             workers=min(3, os.cpu_count() or 1))
+                             workers=len(REYNOLDS))
     _compare(rows, tmp_path)
 
 
