@@ -100,8 +100,12 @@ def measure_drag_many(body: str, reynolds: list[float], overrides: tuple[str, ..
     if workers <= 1 or len(jobs) == 1:
         return [_measure_job(j) for j in jobs]
     context = multiprocessing.get_context("spawn")  # no fork of a process with numba threads
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context,
-                             initializer=_one_thread) as pool:
+    try:
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context,
+                                   initializer=_one_thread)
+    except (OSError, NotImplementedError):  # no process support here (e.g. no /dev/shm)
+        return [_measure_job(j) for j in jobs]
+    with pool:
         return list(pool.map(_measure_job, jobs))
 
 
