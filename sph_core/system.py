@@ -591,8 +591,8 @@ class FluidSystem:
         return k.to_host(pressure), k.to_host(fraction)
 
     def total_momentum(self) -> np.ndarray:
-        """Total fluid momentum (3,) [kg m/s]."""
-        return (self.host("fluid", "velocity") * self.host("fluid", "mass")).sum(axis=1)
+        """Total fluid momentum (3,) [kg m/s] (on the GPU reduced on the device)."""
+        return self.kernels.momentum_sum(self.fluid.velocity, self.fluid.mass)
 
     # ---- host access (outputs, probes, checkpoints) ------------------------------------------
     def host(self, family: str, name: str) -> np.ndarray:

@@ -903,5 +903,10 @@ def copy(array: np.ndarray) -> np.ndarray:
     return array.copy()
 
 
+def momentum_sum(velocity: np.ndarray, mass: np.ndarray) -> np.ndarray:
+    """(3,) sum of m v over a family: velocity (3, n) [m/s], mass (n,) [kg] -> [kg m/s]."""
+    return (velocity * mass).sum(axis=1)
+
+
 def synchronize() -> None:
     """Nothing to wait for on the CPU (kernels return when done)."""

@@ -918,14 +918,65 @@ def _max_norms_final_kernel(partial, n_partial, result):
         result[1] = math.sqrt(sa[0])
 
 
+@cuda.jit
+def _momentum_partial_kernel(vel, mass, partial):
+    """Per-block sums of m v over a grid-stride loop -> partial (3, blocks)."""
+    sx = cuda.shared.array(SCAN_THREADS, float64)
+    sy = cuda.shared.array(SCAN_THREADS, float64)
+    sz = cuda.shared.array(SCAN_THREADS, float64)
+    t = cuda.threadIdx.x
+    px = 0.0
+    py = 0.0
+    pz = 0.0
+    i = cuda.grid(1)
+    stride = cuda.gridsize(1)
+    while i < vel.shape[1]:
+        px += mass[i] * vel[0, i]
+        py += mass[i] * vel[1, i]
+        pz += mass[i] * vel[2, i]
+        i += stride
+    sx[t] = px
+    sy[t] = py
+    sz[t] = pz
+    cuda.syncthreads()
+    half = SCAN_THREADS // 2
+    while half > 0:  # a fixed tree: the sum does not depend on scheduling
+        if t < half:
+            sx[t] += sx[t + half]
+            sy[t] += sy[t + half]
+            sz[t] += sz[t + half]
+        cuda.syncthreads()
+        half //= 2
+    if t == 0:
+        partial[0, cuda.blockIdx.x] = sx[0]
+        partial[1, cuda.blockIdx.x] = sy[0]
+        partial[2, cuda.blockIdx.x] = sz[0]
+
+
 _reduce_buffers: dict[str, object] = {}
+
+
+def momentum_sum(vel, mass) -> np.ndarray:
+    """(3,) sum of m v over a family on the device; only the per-block partial sums leave it.
+
+    Deterministic (a fixed launch and a fixed reduction tree; the partials are added on the
+    host in block order), so a hold-velocity run does not read the whole family back each step.
+    """
+    if vel.shape[1] == 0:
+        return np.zeros(3)
+    if "momentum" not in _reduce_buffers:
+        _reduce_buffers["momentum"] = cuda.device_array((3, REDUCE_BLOCKS), dtype=np.float64)
+    partial = _reduce_buffers["momentum"]
+    blocks = min(REDUCE_BLOCKS, _blocks(vel.shape[1], SCAN_THREADS))
+    _momentum_partial_kernel[blocks, SCAN_THREADS](vel, mass, partial)
+    return partial.copy_to_host()[:, :blocks].sum(axis=1)
 
 
 def max_speed_and_accel(vel, acc) -> tuple[float, float]:
     """(max |v| [m/s], max |a| [m/s^2]) over (3, n) device arrays; only 2 numbers leave the GPU."""
     if vel.shape[1] == 0:
         return 0.0, 0.0
-    if not _reduce_buffers:
+    if "partial" not in _reduce_buffers:
         _reduce_buffers["partial"] = cuda.device_array((2, REDUCE_BLOCKS), dtype=np.float64)
         _reduce_buffers["result"] = cuda.device_array(2, dtype=np.float64)
     partial, result = _reduce_buffers["partial"], _reduce_buffers["result"]

@@ -103,3 +103,15 @@ def test_float32_runs_and_stays_close():
         single.step()
     d = relative_difference(by_id(cpu, "fluid", "velocity"), by_id(single, "fluid", "velocity"))
     assert d < 1e-4, d
+
+
+def test_total_momentum_reduced_on_the_device():
+    """The device momentum sum (block partials) matches the CPU's and repeats bitwise."""
+    cpu, gpu = both_backends(walled_box_2d())
+    rng = np.random.default_rng(3)
+    v = rng.normal(0.0, 1.0, cpu.fluid.velocity.shape)
+    cpu.fluid.velocity[...] = v
+    gpu.fluid.velocity.copy_to_device(v)
+    p_cpu, p_gpu = cpu.total_momentum(), gpu.total_momentum()
+    assert relative_difference(p_cpu, p_gpu) <= TOL
+    assert np.array_equal(p_gpu, gpu.total_momentum())
