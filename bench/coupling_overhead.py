@@ -77,9 +77,10 @@ def main() -> None:
     print(f"rounds: {args.rounds} x {per_block} steps per system, alternating")
     print(f"plain SPH step:   {1e3 * t_plain:.3f} ms  ({n_all / t_plain:.3e} PSPS, fastest)")
     print(f"coupled step:     {1e3 * t_coupled:.3f} ms  ({n_all / t_coupled:.3e} PSPS, fastest)")
-    print(f"coupling overhead: {100 * (t_coupled - t_plain) / t_plain:.1f} % (fastest blocks), "
-          f"median of rounds {100 * (ratios[len(ratios) // 2] - 1):.1f} %, "
-          f"range {100 * (ratios[0] - 1):.1f} .. {100 * (ratios[-1] - 1):.1f} %")
+    # the median of the per-round ratios is the robust figure on a shared machine
+    print(f"coupling overhead: median of rounds {100 * (ratios[len(ratios) // 2] - 1):.1f} %, "
+          f"range {100 * (ratios[0] - 1):.1f} .. {100 * (ratios[-1] - 1):.1f} %, fastest blocks "
+          f"{100 * (t_coupled - t_plain) / t_plain:.1f} %")
     phases = coupled.sph.timer.seconds
     total = sum(phases.values())
     print("coupled phases:", ", ".join(f"{k} {100 * v / total:.0f} %" for k, v in phases.items()))
