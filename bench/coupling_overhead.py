@@ -7,7 +7,7 @@ step adds moving-solid sorting, pair-exact solid forces (the Adami no-slip wall 
 the DEM advance and the solid kinematics. Prints wall time per step, particle-steps per second
 (PSPS) and the overhead in %.
 
-Usage: python bench/coupling_overhead.py [--spacing 0.005] [--steps 200] [--rounds 10]
+Usage: python bench/coupling_overhead.py [--spacing 0.005] [--steps 1200] [--rounds 60]
     [--threads N]
 """
 
@@ -43,8 +43,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--spacing", type=float, default=0.005)
     ap.add_argument("--box", type=float, default=0.1, help="box side [m]")
-    ap.add_argument("--steps", type=int, default=200, help="steps per system in total")
-    ap.add_argument("--rounds", type=int, default=10,
+    ap.add_argument("--steps", type=int, default=1200, help="steps per system in total")
+    ap.add_argument("--rounds", type=int, default=60,
                     help="alternating plain/coupled blocks (a shared machine's load drifts)")
     ap.add_argument("--threads", type=int, default=numba.config.NUMBA_NUM_THREADS)
     args = ap.parse_args()
