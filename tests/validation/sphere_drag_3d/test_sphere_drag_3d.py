@@ -5,8 +5,8 @@ runs in parallel one-thread processes): the body-force feedback holds the mean v
 C_d falls with Re between Re = 1 and 10; writes drag_vs_re.png (the band itself is tested by the
 cylinder case). The 10 % comparison with the Clift-Gauvin correlation (Clift, Grace & Weber
 1978) at Re = 1, 10, 100 is the ``slow`` test (the scenario's 10 D x 6 D x 6 D cell with the
-band, D/dx = 4, 10 D/U) and ``bench/drag_vs_re.py sphere``. It does not pass at D/dx = 4: the
-cases measured to fail are marked ``xfail(strict=True)`` with the measured error (README.md).
+band, D/dx = 4, 10 D/U) and ``bench/drag_vs_re.py sphere``. It does not pass at Re = 100: the
+case measured to fail is marked ``xfail(strict=True)`` with the measured error (README.md).
 """
 
 import os
