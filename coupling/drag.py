@@ -7,7 +7,8 @@ sees a uniform inflow rather than the wake of its streamwise periodic image; ``C
 also holds the mean fluid velocity at U by a body-force feedback (the two agree: the mean velocity
 of an incompressible periodic flow is its flux per cross-section, which the fringe sets to U). The
 fluid starts at U everywhere and nu = U D / Re. The drag F_x is the body's force column; its time
-mean over the second half of the run gives C_d = 2 F_x / (rho U^2 D) per unit length (2-D) or
+mean over a window after the start-up (``run_drag``'s ``average_from``; ``pipelines.drag_study``
+uses the last two thirds) gives C_d = 2 F_x / (rho U^2 D) per unit length (2-D) or
 2 F_x / (rho U^2 pi D^2 / 4) (3-D).
 
 The lateral periodic images remain: for the symmetric steady flow, a lateral pitch W is a channel
