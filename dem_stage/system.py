@@ -848,16 +848,13 @@ class DemSystem:
     def _build_cells(self) -> tuple[int, int, int, np.ndarray]:
         if self.on_device:
             return self._build_cells_device()
-        if not self._needs_pairs:
-            # planes only (one rigid body): an empty one-cell grid, the kernel finds no pairs
-            self._cell_of[:] = 0
-            self._cell_start = np.zeros(2, np.int64)
-            return 1, 1, 1, np.zeros(3)
-        act = self.active.astype(bool)
-        if not np.any(act):
+        if not (self._needs_pairs and np.any(self.active)):
+            # no sphere pair can touch (one rigid body, or nothing active): an empty one-cell
+            # grid, so the kernel sees the planes only
             self._cell_of[:] = -1
             self._cell_start = np.zeros(2, np.int64)
             return 1, 1, 1, np.zeros(3)
+        act = self.active.astype(bool)
         pos = self.position[act]
         if not np.all(np.isfinite(pos)):
             raise FloatingPointError(f"DEM: non-finite sphere position at t = {self.time:.6g} s")
@@ -875,7 +872,7 @@ class DemSystem:
             self._cell_of,
         )
         n_cells = int(np.prod(dims)) + 1
-        # (the planes-only and no-active branches leave a 2-slot _cell_start and no _cell_fill)
+        # (the empty-grid branch leaves a 2-slot _cell_start and no _cell_fill)
         if (getattr(self, "_cell_fill", None) is None or self._cell_fill.shape[0] != n_cells
                 or self._cell_start.shape[0] != n_cells):
             self._cell_start = np.zeros(n_cells, np.int64)

@@ -283,9 +283,10 @@ class CellList:
         count: number of particles.
         kernels: backend module holding the arrays (default CPU).
         grid_args: ``grid.args()`` as backend arrays (default: the host arrays, for the CPU).
-        reuse_unchanged: CPU only: keep the order when no particle changed cell since the last
-            sort (a stable sort of a sorted family is the identity, so the result is the same;
-            solid bodies move a fraction of a cell per step and mostly keep their cells).
+        reuse_unchanged: CPU only: keep the order when every slot is in the cell its slot had
+            after the last sort, i.e. the family is still sorted (a stable sort of a sorted family
+            is the identity, so the result is the same; solid bodies move a fraction of a cell
+            per step and mostly keep their cells).
     """
 
     def __init__(self, grid: CellGrid, count: int, kernels=backend, grid_args=None,
@@ -298,13 +299,9 @@ class CellList:
         self._order = kernels.empty(count, dtype=np.int64)
         self.reuse_unchanged = reuse_unchanged
         self._sorted_cell_id = None  # cell of every slot after the last sort (reuse_unchanged)
-        self._sorted_position = None
 
-    def sort(self, particles: ParticleSet, force: bool = False) -> None:
-        """Sort ``particles`` by cell and refresh ``cell_start``.
-
-        ``force``: sort even if ``reuse_unchanged`` finds the cells unchanged (new particles).
-        """
+    def sort(self, particles: ParticleSet) -> None:
+        """Sort ``particles`` by cell and refresh ``cell_start``."""
         n = particles.count
         k = self.kernels
         if self._cell_id.shape[0] != n:
@@ -313,18 +310,15 @@ class CellList:
             self._sorted_cell_id = None
         lower, inv_cell, n_axis = self.grid_args[:3]
         k.compute_cell_ids(particles.position, lower, inv_cell, n_axis, self._cell_id)
-        # (the position array is the one this list sorted: the family was not replaced since)
-        if (self.reuse_unchanged and not force and self._sorted_cell_id is not None
-                and particles.position is self._sorted_position
+        if (self.reuse_unchanged and self._sorted_cell_id is not None
                 and k.same_ints(self._cell_id, self._sorted_cell_id)):
-            return
+            return  # the slots' cells are a sorted sequence, and cell_start is its offsets
         k.counting_sort(self._cell_id, self.grid.n_cells, self._order, self.cell_start)
         particles.permute(self._order, k)
         if self.reuse_unchanged:
             if self._sorted_cell_id is None:
                 self._sorted_cell_id = k.empty(n, dtype=np.int64)
             k.gather_ids(self._cell_id, self._order, self._sorted_cell_id)
-            self._sorted_position = particles.position
 
 
 class PhaseTimer:
@@ -415,7 +409,7 @@ class FluidSystem:
         """Cell-sort the fluid, and the solids when they move (or were never sorted)."""
         self.fluid_cells.sort(self.fluid)
         if self.solids_move or not self._solids_sorted:
-            self.solid_cells.sort(self.solids, force=not self._solids_sorted)
+            self.solid_cells.sort(self.solids)
             self._solids_sorted = True
 
     def compute_pressures(self) -> None:
