@@ -122,8 +122,9 @@ def run_drag(system, body: int, diameter: float, speed: float, rho: float, t_end
         if system.time > average_from:
             impulse += system.body_force[body, 0] * dt
             if pressure_share:
-                mine = system.host("solids", "tag") == body  # the solids are cell-sorted
-                pressure_impulse += system.sph.solid_pressure_forces()[0, mine].sum() * dt
+                forces = system.sph.solid_pressure_forces()
+                mine = system.host("solids", "tag") == body  # in the order of ``forces``
+                pressure_impulse += forces[0, mine].sum() * dt
             window += dt
         if log is not None and system.time >= next_log:
             log(system.time, drag_coefficient(impulse / max(window, 1e-300), rho, speed, frontal))

@@ -427,6 +427,9 @@ class CoupledSystem:
                            + (self.hold_velocity - mean) / self.hold_relaxation)
         dim = self.sph.params.dim
         self.held_acceleration[dim:] = 0.0
+        for axis, _, _ in self.sph.params.mirror_planes:
+            # the mirror image's force and mean velocity cancel these components of this half's
+            self.held_acceleration[axis] = 0.0
         k = self.sph.kernels
         self.sph.gravity = k.to_device(self.base_gravity + self.held_acceleration, self.sph.dtype)
 

@@ -82,11 +82,14 @@ def build_case(scn: Scenario, source: str = "scenario") -> Case:
     for k in range(dim):
         upper_eff[k] = lower[k] + counts[k] * dx
 
-    # Tank walls: lattice extended by `layers` on every non-periodic side (not above an open top).
+    # Tank walls: lattice extended by `layers` on every non-periodic side (not above an open top,
+    # not on a symmetry face).
+    mirror = scn.tank.symmetry
     start, ext = [], []
     for k in range(dim):
-        lo_pad = 0 if periodic[k] else layers
-        hi_pad = 0 if periodic[k] or (k == v and scn.tank.open_top) else layers
+        lo_pad = 0 if periodic[k] or f"{'xyz'[k]}_min" in mirror else layers
+        hi_pad = (0 if periodic[k] or (k == v and scn.tank.open_top) or f"{'xyz'[k]}_max" in mirror
+                  else layers)
         start.append(-lo_pad)
         ext.append(counts[k] + lo_pad + hi_pad)
     wall_pts = lattice(lower, ext, dx, start)
@@ -128,10 +131,16 @@ def build_case(scn: Scenario, source: str = "scenario") -> Case:
     gravity[v] = -g
     grid_lo = lower.copy()
     grid_hi = upper_eff.copy()
+    ghost_layers = max(layers, math.ceil(2.0 * h / dx - 1e-9))  # a symmetry plane's ghosts
     for k in range(dim):
         if not periodic[k]:
-            grid_lo[k] -= layers * dx
-            grid_hi[k] += layers * dx
+            axis_faces = (f"{'xyz'[k]}_min", f"{'xyz'[k]}_max")
+            pad = (ghost_layers if any(f in mirror for f in axis_faces) else layers) * dx
+            grid_lo[k] -= pad
+            grid_hi[k] += pad
+    planes = tuple((k, side, float(at)) for k in range(dim)
+                   for side, face, at in ((-1, "min", lower[k]), (1, "max", upper_eff[k]))
+                   if f"{'xyz'[k]}_{face}" in mirror)
     headroom = scn.tank.headroom_m or 0.5 * (upper[v] - lower[v])
     if scn.tank.open_top:
         grid_hi[v] += headroom
@@ -151,6 +160,7 @@ def build_case(scn: Scenario, source: str = "scenario") -> Case:
         domain_lower=tuple(grid_lo),
         domain_upper=tuple(grid_hi),
         periodic=tuple(bool(periodic[k]) if k < dim else False for k in range(3)),
+        mirror_planes=planes,
     )
     return Case(scn, params, fluid, solids, lower, upper_eff)
 

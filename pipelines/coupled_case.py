@@ -267,6 +267,8 @@ def build_coupled_case(scn: Scenario, source: str = "scenario") -> CoupledCase:
     hi_dom = np.array(params.domain_upper)
     for b in scn.body:
         pts, center, half = body_particles(b, dx, dim)
+        for k, side, at in params.mirror_planes:  # the mirror ghosts stand for the cut-off part
+            pts = pts[:, pts[k] > at] if side < 0 else pts[:, pts[k] < at]
         if pts.shape[1] == 0:
             raise ScenarioError(f"{source}: body '{b.name}' has no particle at spacing {dx} m")
         for k in range(dim):

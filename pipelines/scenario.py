@@ -58,6 +58,9 @@ class TankConfig:
     lower_m: tuple[float, ...] = (0.0, 0.0)
     upper_m: tuple[float, ...] = (1.0, 1.0)
     periodic: tuple[bool, ...] = ()
+    symmetry: tuple[str, ...] = field(default=(), metadata=meta(
+        "faces that are symmetry (mirror) planes instead of walls: x_min, x_max, y_min, y_max, "
+        "z_min, z_max (sph_core.mirror)"))
     open_top: bool = field(default=True, metadata=meta("no wall above the tank"))
     wall_layers: int = field(default=0, metadata=meta("solid layers; 0 = ceil(2h/dx)", ge=0))
     headroom_m: float = field(default=0.0, metadata=meta("grid space above an open top", ge=0))
@@ -141,6 +144,18 @@ class Scenario:
                 raise ScenarioError(f"{source}: key '{key}': expected {d} numbers, got {len(vec)}")
         if tank.periodic and len(tank.periodic) != d:
             raise ScenarioError(f"{source}: key 'tank.periodic': expected {d} booleans")
+        faces = [f"{'xyz'[k]}_{side}" for k in range(d) for side in ("min", "max")]
+        for face in tank.symmetry:
+            if face not in faces or tank.symmetry.count(face) > 1:
+                raise ScenarioError(f"{source}: key 'tank.symmetry': expected distinct faces "
+                                    f"among {', '.join(faces)}, got {face!r}")
+            if tank.periodic and tank.periodic["xyz".index(face[0])]:
+                raise ScenarioError(f"{source}: key 'tank.symmetry': face {face!r} is on a "
+                                    "periodic axis (key 'tank.periodic')")
+        if tank.symmetry and "free" in [b.motion for b in self.body]:
+            raise ScenarioError(f"{source}: key 'tank.symmetry': symmetry planes need bodies that "
+                                "do not move freely (a free body is not mirrored); expected no "
+                                "[[body]] with motion = \"free\"")
         for k in range(d):
             if tank.upper_m[k] <= tank.lower_m[k]:
                 raise ScenarioError(

@@ -24,6 +24,7 @@ from sph_core import kernel_math
 from sph_core.kernel_math import SUPPORT_CELLS
 from sph_core.backends import cpu as backend
 from sph_core.errors import InputError
+from sph_core.mirror import MirrorLink, MirrorPlanes
 
 #: backend names accepted by ``FluidSystem`` (``--backend``) and working precisions.
 BACKENDS = ("cpu", "cuda")
@@ -64,6 +65,9 @@ class SphParameters:
             is no-slip at its surface; if False, at v_s (the wall slips over about h).
         domain_lower, domain_upper: (3,) bounds of the cell grid [m]; periodic axes repeat exactly.
         periodic: (3,) periodic flag per axis.
+        mirror_planes: symmetry planes ((axis, side, position [m]), ...), side -1 bounding the
+            particles from below, +1 from above (``sph_core.mirror``; CPU backend). The cell grid
+            must reach a kernel support beyond each plane (the ghosts live there).
         max_dt: upper bound on the time step [s].
     """
 
@@ -84,6 +88,7 @@ class SphParameters:
     domain_lower: tuple[float, float, float] = (0.0, 0.0, 0.0)
     domain_upper: tuple[float, float, float] = (1.0, 1.0, 0.0)
     periodic: tuple[bool, bool, bool] = (False, False, False)
+    mirror_planes: tuple[tuple[int, int, float], ...] = ()
     max_dt: float = 1.0
 
     @property
@@ -115,6 +120,15 @@ class SphParameters:
         for k in range(3 if self.dim == 3 else 2):
             if self.domain_upper[k] <= self.domain_lower[k]:
                 raise InputError(f"domain: upper bound {k} must exceed lower bound")
+        support = 2.0 * self.h
+        for axis, side, position in self.mirror_planes:
+            if axis >= self.dim or self.periodic[axis]:
+                raise InputError(f"mirror plane on axis {'xyz'[axis]}: expected a non-periodic "
+                                 f"axis of the {self.dim}-D domain")
+            if (position - self.domain_lower[axis] < support - 1e-12
+                    or self.domain_upper[axis] - position < support - 1e-12):
+                raise InputError(f"mirror plane {'xyz'[axis]} = {position:g} m: expected the "
+                                 f"domain to reach a kernel support ({support:.4g} m) beyond it")
 
 
 @dataclass
@@ -404,6 +418,15 @@ class FluidSystem:
         self.track_wall_forces = True
         self.solid_force = k.zeros((3, solids.count), dt)
         self.solid_visc_velocity = k.zeros((3, solids.count), dt)  # 2 v_s - v~_s for viscosity
+        self.mirror = None
+        self._links: tuple[MirrorLink, MirrorLink] | None = None  # (fluid, solids) during a step
+        if params.mirror_planes:
+            if backend != "cpu":
+                raise InputError("mirror (symmetry) planes: expected the cpu backend, got "
+                                 f"{backend!r}")
+            self.mirror = MirrorPlanes(params.mirror_planes, 2.0 * params.h)
+            self.mirror.check_inside(self.fluid.position, "fluid")
+            self.mirror.check_inside(self.solids.position, "solids")
 
     def sort(self) -> None:
         """Cell-sort the fluid, and the solids when they move (or were never sorted)."""
@@ -424,6 +447,11 @@ class FluidSystem:
             self.fluid_cells.cell_start, *self.grid_args, p.h, self.norm, self.gravity,
             p.rho0, p.b_tait, int(p.wall_no_slip), s.pressure, s.density, self.solid_visc_velocity,
         )
+        if self._links is not None:  # a ghost solid's own support reaches past the ghost layer
+            solid_link = self._links[1]
+            solid_link.copy_values(s.pressure)
+            solid_link.copy_values(s.density)
+            solid_link.copy_rows(self.solid_visc_velocity)
 
     def _ensure_buffers(self) -> None:
         if self.drho_dt.shape[0] != self.fluid.count:
@@ -435,11 +463,14 @@ class FluidSystem:
         p = self.params
         f, s = self.fluid, self.solids
         self.kernels.compute_acceleration(
-            f.position, f.velocity, f.density, f.pressure, f.mass, self.fluid_cells.cell_start,
+            f.position, f.velocity, f.density, f.pressure, f.mass, f.tag,
+            self.fluid_cells.cell_start,
             s.position, s.velocity, self.solid_visc_velocity, s.density, s.pressure, s.volume,
             self.solid_cells.cell_start, *self.grid_args, p.h, self.norm, p.viscosity,
             p.artificial_viscosity, p.sound_speed, self.gravity, f.acceleration,
         )
+        if self._links is not None:
+            self._links[0].copy_rows(f.acceleration)
 
     def compute_density_rate(self) -> None:
         """Continuity rate of every fluid particle from the current (corrected) velocities."""
@@ -447,7 +478,7 @@ class FluidSystem:
         f, s = self.fluid, self.solids
         self._ensure_buffers()
         self.kernels.compute_density_rate(
-            f.position, f.velocity, f.density, f.mass, self.fluid_cells.cell_start,
+            f.position, f.velocity, f.density, f.mass, f.tag, self.fluid_cells.cell_start,
             s.position, s.velocity, s.density, s.volume, self.solid_cells.cell_start,
             *self.grid_args, p.h, self.norm, p.delta_sph * p.h * p.sound_speed, self.drho_dt,
         )
@@ -458,11 +489,13 @@ class FluidSystem:
         f, s = self.fluid, self.solids
         out = self.kernels.empty_like(f.density)
         self.kernels.shepard_density(
-            f.position, f.density, f.mass, self.fluid_cells.cell_start,
+            f.position, f.density, f.mass, f.tag, self.fluid_cells.cell_start,
             s.position, s.density, s.volume, self.solid_cells.cell_start,
             *self.grid_args, p.h, self.norm, out,
         )
         f.density = out
+        if self._links is not None:
+            self._links[0].copy_values(f.density)
 
     def stable_dt(self) -> float:
         """Adaptive step: min of CFL, viscous and force limits (DESIGN.md section 2)."""
@@ -482,10 +515,13 @@ class FluidSystem:
         p = self.params
         f, s = self.fluid, self.solids
         self.kernels.apply_velocity_correction(
-            f.position, f.velocity, s.position, s.velocity, s.volume,
+            f.position, f.velocity, f.tag, s.position, s.velocity, s.volume,
             self.solid_cells.cell_start, *self.grid_args, p.h, self.norm, p.spacing,
             self.correction_share,
         )
+        if self._links is not None:
+            self._links[0].copy_rows(f.velocity)
+            self._links[0].copy_values(self.correction_share)
 
     def _compute_solid_forces(self) -> None:
         p = self.params
@@ -519,7 +555,9 @@ class FluidSystem:
         """Advance one time step; returns the dt used [s]."""
         t = self.timer
         t.start("neighbour_search")
+        self._begin_mirror()
         self.sort()
+        self._link_mirror()
         t.start("interactions")
         p = self.params
         if p.shepard_interval and self.step_count % p.shepard_interval == 0 and self.step_count:
@@ -535,6 +573,8 @@ class FluidSystem:
             dt = min(dt, dt_max)
         f = self.fluid
         self.kernels.kick_velocity(f.velocity, f.acceleration, dt)
+        if self._links is not None:
+            self._links[0].copy_rows(f.velocity)
         t.start("interactions")
         self._ensure_buffers()
         v_pred = self.kernels.copy(f.velocity) if self.track_solid_forces else None
@@ -546,11 +586,42 @@ class FluidSystem:
         lower, _, _, periodic, box_len = self.grid_args
         self.kernels.drift(f.position, f.velocity, f.density, self.drho_dt, dt, lower, box_len,
                            periodic)
+        self._end_mirror()
         t.stop()
         self.time += dt
         self.step_count += 1
         self.last_dt = dt
         return dt
+
+    # ---- symmetry planes (sph_core.mirror) ---------------------------------------------------
+    def _begin_mirror(self) -> None:
+        """Append the mirror ghosts of both families (before the sort); no-op without planes."""
+        if self.mirror is None:
+            return
+        self.fluid = self.mirror.add_ghosts(self.fluid, solid=False)
+        self.solids = self.mirror.add_ghosts(self.solids, solid=True)
+        self._solids_sorted = False  # the solid family changed: sort it with its ghosts
+
+    def _link_mirror(self) -> None:
+        if self.mirror is not None:
+            self._links = (self.mirror.link(self.fluid, solid=False),
+                           self.mirror.link(self.solids, solid=True))
+
+    def _end_mirror(self) -> np.ndarray | None:
+        """Strip the ghosts (and their columns of the per-solid arrays); reflect real fluid
+        particles that crossed a plane. Returns the kept-solid mask (None without planes)."""
+        if self.mirror is None:
+            return None
+        self.fluid, _ = MirrorPlanes.strip(self.fluid, solid=False)
+        self.mirror.reflect_back(self.fluid)
+        self.solids, keep = MirrorPlanes.strip(self.solids, solid=True)
+        if not keep.all():
+            for name in ("solid_force", "solid_visc_velocity"):
+                a = getattr(self, name)
+                if a.shape[1] == keep.size:  # sized for the ghosts by this step
+                    setattr(self, name, np.ascontiguousarray(a[:, keep]))
+        self._links = None
+        return keep
 
     # ---- diagnostics -------------------------------------------------------------------------
     def check_health(self, density_band: tuple[float, float] = (0.5, 2.0)) -> str | None:
@@ -569,7 +640,9 @@ class FluidSystem:
 
         Sorting here does not change the run: the next step's sort gives the same order.
         """
+        self._begin_mirror()
         self.sort()  # the step's cell list is stale after the drift; re-sorting is idempotent
+        self._link_mirror()
         k = self.kernels
         pts = k.to_device(points, self.dtype)
         m = pts.shape[1]
@@ -582,6 +655,7 @@ class FluidSystem:
             pts, f.position, f.density, f.pressure, f.mass, self.fluid_cells.cell_start,
             *self.grid_args, p.h, self.norm, pressure, fraction,
         )
+        self._end_mirror()
         return k.to_host(pressure), k.to_host(fraction)
 
     def solid_pressure_forces(self) -> np.ndarray:
@@ -592,7 +666,9 @@ class FluidSystem:
         in a coupled run, the velocity correction). Re-sorting and the solids' pressures are
         recomputed by the next step anyway, so calling this does not change the run.
         """
+        self._begin_mirror()
         self.sort()
+        self._link_mirror()
         self.compute_pressures()
         p = self.params
         f, s = self.fluid, self.solids
@@ -603,6 +679,9 @@ class FluidSystem:
             self.fluid_cells.cell_start, *self.grid_args, p.h, self.norm, 0.0, 0.0,
             p.sound_speed, out,
         )
+        keep = self._end_mirror()
+        if keep is not None:
+            out = out[:, keep]
         return self.kernels.to_host(out)
 
     def total_momentum(self) -> np.ndarray:

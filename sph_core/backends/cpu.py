@@ -254,7 +254,7 @@ def compute_solid_pressure(
 
 @njit(parallel=True, cache=True)
 def compute_acceleration(
-    f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
+    f_pos, f_vel, f_rho, f_p, f_mass, f_tag, f_cell_start,
     s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len,
     h, norm, mu, alpha_av, c0, gravity, acc,
@@ -269,6 +269,7 @@ def compute_acceleration(
     Args:
         f_pos, f_vel: (3, nf) fluid positions [m], velocities [m/s].
         f_rho, f_p, f_mass: (nf,) density [kg/m^3], pressure [Pa], mass [kg].
+        f_tag: (nf,) fluid tags; a slot with tag != 0 (a mirror ghost) is skipped.
         f_cell_start, s_cell_start: (n_cells + 1,) cell offsets of fluid and solid particles.
         s_pos, s_vel: (3, ns) solid positions [m] and velocities [m/s].
         s_rho, s_p, s_volume: (ns,) solid density, pressure, volume [m^3].
@@ -287,6 +288,8 @@ def compute_acceleration(
     per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
     len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
     for a in prange(f_pos.shape[1]):
+        if f_tag[a] != 0:
+            continue  # a mirror ghost: sph_core.mirror copies its state from its partner
         xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
         vxa, vya, vza = f_vel[0, a], f_vel[1, a], f_vel[2, a]
         rho_a = f_rho[a]
@@ -366,7 +369,7 @@ def compute_acceleration(
 
 @njit(parallel=True, cache=True)
 def compute_density_rate(
-    f_pos, f_vel, f_rho, f_mass, f_cell_start,
+    f_pos, f_vel, f_rho, f_mass, f_tag, f_cell_start,
     s_pos, s_vel, s_rho, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len,
     h, norm, delta_coeff, drho_dt,
@@ -381,6 +384,7 @@ def compute_density_rate(
     Args:
         f_pos, f_vel: (3, nf) fluid positions [m], velocities [m/s].
         f_rho, f_mass: (nf,) density [kg/m^3], mass [kg].
+        f_tag: (nf,) fluid tags; a slot with tag != 0 (a mirror ghost) is skipped.
         s_pos, s_vel, s_rho, s_volume: solid positions, velocities, densities, volumes.
         delta_coeff: delta * h * c0 [m^2/s], 0 disables delta-SPH (fluid-fluid pairs only).
         drho_dt: (nf,) output [kg/(m^3 s)].
@@ -394,6 +398,8 @@ def compute_density_rate(
     per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
     len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
     for a in prange(f_pos.shape[1]):
+        if f_tag[a] != 0:
+            continue  # a mirror ghost: sph_core.mirror copies its state from its partner
         xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
         vxa, vya, vza = f_vel[0, a], f_vel[1, a], f_vel[2, a]
         rho_a = f_rho[a]
@@ -461,7 +467,7 @@ def kick_velocity(vel, acc, dt):
 
 @njit(parallel=True, cache=True)
 def apply_velocity_correction(
-    f_pos, f_vel, s_pos, s_vel, s_volume, s_cell_start,
+    f_pos, f_vel, f_tag, s_pos, s_vel, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, share,
 ):
     """Velocity-correction interaction of fluid with solid particles (Sakaguchi & Nishiura).
@@ -473,6 +479,7 @@ def apply_velocity_correction(
 
     Args:
         f_pos, f_vel: (3, nf) fluid positions [m], predicted velocities [m/s] (updated in place).
+        f_tag: (nf,) fluid tags; a slot with tag != 0 (a mirror ghost) is skipped.
         s_pos, s_vel, s_volume: solid positions (3, ns) [m], velocities (3, ns) [m/s], volumes [m^3].
         spacing: particle spacing [m] (scale of alpha).
         share: (nf,) output, the factor applied to every pair weight of fluid particle f.
@@ -483,6 +490,8 @@ def apply_velocity_correction(
     per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
     len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
     for a in prange(f_pos.shape[1]):
+        if f_tag[a] != 0:
+            continue  # a mirror ghost: sph_core.mirror copies its state from its partner
         xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
         cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
         cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
@@ -546,7 +555,7 @@ def drift(pos, vel, rho, drho_dt, dt, grid_lo, box_len, periodic):
 
 @njit(parallel=True, cache=True)
 def shepard_density(
-    f_pos, f_rho, f_mass, f_cell_start, s_pos, s_rho, s_volume, s_cell_start,
+    f_pos, f_rho, f_mass, f_tag, f_cell_start, s_pos, s_rho, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, rho_out,
 ):
     """Shepard re-initialisation rho_a = sum_b m_b W_ab / sum_b (m_b/rho_b) W_ab (fluid + solid).
@@ -561,6 +570,8 @@ def shepard_density(
     per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
     len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
     for a in prange(f_pos.shape[1]):
+        if f_tag[a] != 0:
+            continue  # a mirror ghost: sph_core.mirror copies its state from its partner
         xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
         cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
         cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)

@@ -446,7 +446,7 @@ def compute_solid_pressure(
 
 @cuda.jit
 def _acceleration_kernel(
-    f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
+    f_pos, f_vel, f_rho, f_p, f_mass, f_tag, f_cell_start,
     s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len,
     h, norm, mu, alpha_av, c0, gravity, acc,
@@ -454,6 +454,8 @@ def _acceleration_kernel(
     a = cuda.grid(1)
     if a >= f_pos.shape[1]:
         return
+    if f_tag[a] != 0:
+        return  # a mirror ghost (sph_core.mirror)
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
     xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
@@ -531,7 +533,7 @@ def _acceleration_kernel(
 
 
 def compute_acceleration(
-    f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
+    f_pos, f_vel, f_rho, f_p, f_mass, f_tag, f_cell_start,
     s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len,
     h, norm, mu, alpha_av, c0, gravity, acc,
@@ -562,7 +564,7 @@ def compute_acceleration(
         return
     r = _real(f_pos)
     _acceleration_kernel[_blocks(n), THREADS_PER_BLOCK](
-        f_pos, f_vel, f_rho, f_p, f_mass, f_cell_start,
+        f_pos, f_vel, f_rho, f_p, f_mass, f_tag, f_cell_start,
         s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, s_cell_start,
         grid_lo, grid_inv_cell, grid_n, periodic, box_len,
         r(h), r(norm), r(mu), r(alpha_av), r(c0), gravity, acc,
@@ -571,7 +573,7 @@ def compute_acceleration(
 
 @cuda.jit
 def _density_rate_kernel(
-    f_pos, f_vel, f_rho, f_mass, f_cell_start,
+    f_pos, f_vel, f_rho, f_mass, f_tag, f_cell_start,
     s_pos, s_vel, s_rho, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len,
     h, norm, delta_coeff, drho_dt,
@@ -579,6 +581,8 @@ def _density_rate_kernel(
     a = cuda.grid(1)
     if a >= f_pos.shape[1]:
         return
+    if f_tag[a] != 0:
+        return  # a mirror ghost (sph_core.mirror)
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
     xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
@@ -636,7 +640,7 @@ def _density_rate_kernel(
 
 
 def compute_density_rate(
-    f_pos, f_vel, f_rho, f_mass, f_cell_start,
+    f_pos, f_vel, f_rho, f_mass, f_tag, f_cell_start,
     s_pos, s_vel, s_rho, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len,
     h, norm, delta_coeff, drho_dt,
@@ -661,7 +665,7 @@ def compute_density_rate(
         return
     r = _real(f_pos)
     _density_rate_kernel[_blocks(n), THREADS_PER_BLOCK](
-        f_pos, f_vel, f_rho, f_mass, f_cell_start,
+        f_pos, f_vel, f_rho, f_mass, f_tag, f_cell_start,
         s_pos, s_vel, s_rho, s_volume, s_cell_start,
         grid_lo, grid_inv_cell, grid_n, periodic, box_len,
         r(h), r(norm), r(delta_coeff), drho_dt,
@@ -686,12 +690,14 @@ def kick_velocity(vel, acc, dt) -> None:
 
 @cuda.jit
 def _velocity_correction_kernel(
-    f_pos, f_vel, s_pos, s_vel, s_volume, s_cell_start,
+    f_pos, f_vel, f_tag, s_pos, s_vel, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, share,
 ):
     a = cuda.grid(1)
     if a >= f_pos.shape[1]:
         return
+    if f_tag[a] != 0:
+        return  # a mirror ghost (sph_core.mirror)
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
     xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
@@ -741,7 +747,7 @@ def _velocity_correction_kernel(
 
 
 def apply_velocity_correction(
-    f_pos, f_vel, s_pos, s_vel, s_volume, s_cell_start,
+    f_pos, f_vel, f_tag, s_pos, s_vel, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, share,
 ) -> None:
     """Velocity-correction interaction of fluid with solid particles (Sakaguchi & Nishiura).
@@ -760,7 +766,7 @@ def apply_velocity_correction(
         return
     r = _real(f_pos)
     _velocity_correction_kernel[_blocks(n), THREADS_PER_BLOCK](
-        f_pos, f_vel, s_pos, s_vel, s_volume, s_cell_start,
+        f_pos, f_vel, f_tag, s_pos, s_vel, s_volume, s_cell_start,
         grid_lo, grid_inv_cell, grid_n, periodic, box_len, r(h), r(norm), r(spacing), share,
     )
 
@@ -791,12 +797,14 @@ def drift(pos, vel, rho, drho_dt, dt, grid_lo, box_len, periodic) -> None:
 
 @cuda.jit
 def _shepard_kernel(
-    f_pos, f_rho, f_mass, f_cell_start, s_pos, s_rho, s_volume, s_cell_start,
+    f_pos, f_rho, f_mass, f_tag, f_cell_start, s_pos, s_rho, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, rho_out,
 ):
     a = cuda.grid(1)
     if a >= f_pos.shape[1]:
         return
+    if f_tag[a] != 0:
+        return  # a mirror ghost (sph_core.mirror)
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
     xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
@@ -842,7 +850,7 @@ def _shepard_kernel(
 
 
 def shepard_density(
-    f_pos, f_rho, f_mass, f_cell_start, s_pos, s_rho, s_volume, s_cell_start,
+    f_pos, f_rho, f_mass, f_tag, f_cell_start, s_pos, s_rho, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, rho_out,
 ) -> None:
     """Shepard re-initialisation rho_a = sum_b m_b W_ab / sum_b (m_b/rho_b) W_ab (fluid + solid).
@@ -856,7 +864,7 @@ def shepard_density(
         return
     r = _real(f_pos)
     _shepard_kernel[_blocks(n), THREADS_PER_BLOCK](
-        f_pos, f_rho, f_mass, f_cell_start, s_pos, s_rho, s_volume, s_cell_start,
+        f_pos, f_rho, f_mass, f_tag, f_cell_start, s_pos, s_rho, s_volume, s_cell_start,
         grid_lo, grid_inv_cell, grid_n, periodic, box_len, r(h), r(norm), rho_out,
     )
 
