@@ -33,6 +33,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--re", type=float, nargs="+", default=[])
     ap.add_argument("--t-end", type=float, default=None,
                     help="run length in D/U (default: the scenario's t_end_s)")
+    ap.add_argument("--average-from", type=float, default=None,
+                    help="start of the C_d window in D/U (default: the last 2/3 of the run)")
     ap.add_argument("--set", action="append", default=[], dest="overrides")
     ap.add_argument("--workers", type=int, default=1,
                     help="runs at a time, one numba thread each")
@@ -46,7 +48,8 @@ def main(argv: list[str] | None = None) -> int:
         for i in range(0, len(args.re), max(args.workers, 1)):
             batch = args.re[i:i + max(args.workers, 1)]
             rows = measure_drag_many(args.body, batch, tuple(args.overrides), args.t_end,
-                                     workers=args.workers, backend=args.backend)
+                                     workers=args.workers, backend=args.backend,
+                                     average_from_units=args.average_from)
             for r in rows:
                 print(f"{args.body} Re {r['Re']:g}: C_d {r['Cd']:.3f} (corrected "
                       f"{r['Cd_corrected']:.3f}), reference {r['reference']:.3f}, error "

@@ -91,7 +91,8 @@ def blockage_corrected_cd(cd: float, diameter: float, width: float) -> float:
 
 
 def run_drag(system, body: int, diameter: float, speed: float, rho: float, t_end: float,
-             average_from: float, log=None, pressure_share: bool = False) -> dict:
+             average_from: float, log=None, pressure_share: bool = False,
+             body_fraction: float = 1.0) -> dict:
     """Advance ``system`` to ``t_end`` and return the time-mean drag coefficient.
 
     Args:
@@ -105,13 +106,15 @@ def run_drag(system, body: int, diameter: float, speed: float, rho: float, t_end
         log: optional callable(t, c_d of the last window) for progress.
         pressure_share: also average the pressure part of the drag
             (``FluidSystem.solid_pressure_forces``, one more solid-force pass per step).
+        body_fraction: part of the body inside the domain (1/4 for a sphere cut by two symmetry
+            planes through its axis): its force is that part's, so the frontal area is scaled.
 
     Returns:
         {"cd": C_d of the window-mean force, "mean_velocity": mean fluid U_x at the end [m/s],
         "steps": n}, with "pressure_share" (pressure part / drag over the window) if asked.
     """
     dim = system.params.dim
-    frontal = diameter if dim == 2 else math.pi * diameter**2 / 4.0
+    frontal = (diameter if dim == 2 else math.pi * diameter**2 / 4.0) * body_fraction
     impulse = 0.0
     pressure_impulse = 0.0
     window = 0.0

@@ -13,7 +13,14 @@ reference: the sphere in a fully periodic cube (a simple cubic array) at Re << 1
 
 The run length is the scenario's ``time.t_end_s`` unless given (in D/U); C_d is the mean over its
 last ``AVERAGE_FRACTION`` (the first third is the start-up from uniform flow: the wake forms and
-the impulsive start's pressure waves decay).
+the impulsive start's pressure waves decay). The sound speed is chosen per Reynolds number
+(``sound_speed_factor``): at low Re the viscous pressure at the body's surface, ~ 3 rho U^2 / Re,
+exceeds the inertial rho U^2 / 2 that the usual c0 = 10 U_max is sized for.
+
+``sphere-drag-3d`` is a quarter of its periodic cell: mirror planes through the sphere's axis and
+midway to its lateral images (``sph_core.mirror``; the wake is steady and axisymmetric below
+Re = 210), so the body force column is the force on a quarter sphere and C_d uses a quarter of
+the frontal area (``simulated_fraction``).
 
 References:
     Dennis & Chang (1970), J. Fluid Mech. 42(3), 471-489, doi:10.1017/S0022112070001428.
@@ -44,34 +51,74 @@ SCENARIOS = {"cylinder": "cylinder-drag-2d", "sphere": "sphere-drag-3d"}
 AVERAGE_FRACTION = 2.0 / 3.0
 #: columns of ``write_table`` (``plot_drag_vs_re`` reads Re, Cd, Cd_corrected)
 COLUMNS = ("Re", "Cd", "Cd_corrected", "reference", "error", "error_corrected", "D_over_dx",
-           "box_D", "fringe_D", "particles", "steps", "t_end_D_U", "average_from_D_U",
+           "box_D", "fringe_D", "particles", "steps", "sound_speed_U", "t_end_D_U", "average_from_D_U",
            "mean_velocity_m_s", "wall_s", "backend", "overrides")
 
 
+def sound_speed_factor(body: str, re: float) -> float | None:
+    """c0 / U of the drag run at ``re`` (None: the scenario's ``sph.sound_speed_factor``).
+
+    Sphere: 30 at Re <= 10, 11 above. At D/dx = 4 the low-Re pressure drag depends on c0: Re = 1
+    and 10 in the 16 D x 8 D x 8 D cell gave -18.7 / -12.5 % at c0 = 11 U and -8.2 / -2.4 % at
+    30 U (tests/validation/sphere_drag_3d/README.md); at Re = 100 the pressure is inertial and
+    11 U (density variation (U / c0)^2 < 1 %) is enough.
+    """
+    if body == "sphere":
+        return 30.0 if re <= 10.0 else 11.0
+    return None
+
+
+def simulated_fraction(scn) -> float:
+    """Fraction of the body inside the computational domain: 1/2 per symmetry plane through its
+    centre (its force column is the force on that part) [-]."""
+    fraction = 1.0
+    for face in scn.tank.symmetry:
+        k = "xyz".index(face[0])
+        at = scn.tank.lower_m[k] if face.endswith("min") else scn.tank.upper_m[k]
+        if abs(scn.body[0].center_m[k] - at) < 1e-12:
+            fraction *= 0.5
+    return fraction
+
+
+def lateral_period(scn) -> float:
+    """Lateral (y) period of the cell [m]: the box, or twice it between two symmetry planes."""
+    width = scn.tank.upper_m[1] - scn.tank.lower_m[1]
+    return 2.0 * width if {"y_min", "y_max"} <= set(scn.tank.symmetry) else width
+
+
 def measure_drag(body: str, re: float, overrides: tuple[str, ...] = (),
-                 t_end_units: float | None = None, backend: str = "cpu", log=None) -> dict:
+                 t_end_units: float | None = None, backend: str = "cpu", log=None,
+                 average_from_units: float | None = None) -> dict:
     """One run of the ``body`` scenario at Reynolds number ``re``; returns a ``COLUMNS`` row.
 
     Args:
         body: "cylinder" or "sphere".
         re: Reynolds number U D / nu (``coupling.reynolds_number``).
-        overrides: scenario ``--set`` strings (cell, spacing ...).
+        overrides: scenario ``--set`` strings (cell, spacing ...; after the per-Re sound speed
+            ``sound_speed_factor``, so ``sph.sound_speed_factor=...`` here wins).
         t_end_units: run length in D/U (None: the scenario's ``time.t_end_s``).
         backend: "cpu" or "cuda" (the whole coupled step on the GPU).
         log: optional callable(t, C_d of the window so far), as in ``run_drag``.
+        average_from_units: start of the averaging window [D/U] (None: the last
+            ``AVERAGE_FRACTION`` of the run).
     """
-    scn = load_scenario(SCENARIOS[body], [f"coupling.reynolds_number={re}", *overrides])
+    factor = sound_speed_factor(body, re)
+    per_re = () if factor is None else (f"sph.sound_speed_factor={factor}",)
+    scn = load_scenario(SCENARIOS[body], [f"coupling.reynolds_number={re}", *per_re, *overrides])
     system = build_coupled_case(scn).system(backend=backend)
     d = round_body_diameter(scn)
     u = abs(scn.coupling.hold_mean_velocity_m_s[0])
     t_end = scn.time.t_end_s if t_end_units is None else t_end_units * d / u
-    average_from = (1.0 - AVERAGE_FRACTION) * t_end
+    average_from = ((1.0 - AVERAGE_FRACTION) * t_end if average_from_units is None
+                    else average_from_units * d / u)
     k = [b.name for b in system.bodies].index(scn.body[0].name)
     start = time.perf_counter()
-    r = run_drag(system, k, d, u, scn.sph.rho0_kg_m3, t_end, average_from, log=log)
+    r = run_drag(system, k, d, u, scn.sph.rho0_kg_m3, t_end, average_from, log=log,
+                 body_fraction=simulated_fraction(scn))
     box = [hi - lo for lo, hi in zip(scn.tank.lower_m, scn.tank.upper_m, strict=True)]
     # 2-D: the lateral period W acts as a slip channel of width W (coupling.drag)
-    corrected = blockage_corrected_cd(r["cd"], d, box[1]) if scn.dimension == 2 else r["cd"]
+    corrected = (blockage_corrected_cd(r["cd"], d, lateral_period(scn)) if scn.dimension == 2
+                 else r["cd"])
     reference = reference_at(re, scn.dimension)
     return {
         "Re": re, "Cd": r["cd"], "Cd_corrected": corrected, "reference": reference,
@@ -80,6 +127,7 @@ def measure_drag(body: str, re: float, overrides: tuple[str, ...] = (),
         "box_D": "x".join(f"{b / d:g}" for b in box),
         "fringe_D": scn.coupling.fringe_length_m / d,
         "particles": system.fluid.count + system.solids.count, "steps": r["steps"],
+        "sound_speed_U": scn.sph.sound_speed_factor * scn.expected_max_speed() / u,
         "t_end_D_U": t_end * u / d, "average_from_D_U": average_from * u / d,
         "mean_velocity_m_s": r["mean_velocity"], "wall_s": time.perf_counter() - start,
         "overrides": " ".join(overrides), "backend": backend,
@@ -116,7 +164,9 @@ def measure_stokes_array(ratio: float, pitch: float, re: float, t_end_units: flo
     base = load_scenario("sphere-drag-3d")
     d = round_body_diameter(base)
     side = pitch * d
-    cube = (f"tank.upper_m=[{side},{side},{side}]", f"fluid.water.upper_m=[{side},{side},{side}]",
+    cube = ("tank.lower_m=[0,0,0]", "fluid.water.lower_m=[0,0,0]", "tank.symmetry=[]",
+            "tank.periodic=[true,true,true]",
+            f"tank.upper_m=[{side},{side},{side}]", f"fluid.water.upper_m=[{side},{side},{side}]",
             f"body.sphere.center_m=[{side / 2},{side / 2},{side / 2}]",
             "coupling.fringe_length_m=0", f"sph.particle_spacing_m={d / ratio}",
             f"coupling.reynolds_number={re}", *LOW_RE_SETTINGS, *overrides)
@@ -151,18 +201,27 @@ def _one_thread() -> None:
 
 
 def _measure_job(job: tuple) -> dict:
-    return measure_drag(*job)
+    body, re, overrides, t_end, backend, average_from = job
+    return measure_drag(body, re, overrides, t_end, backend, average_from_units=average_from)
+
+
+def _per_run(value, n: int) -> list:
+    return list(value) if isinstance(value, list | tuple) else [value] * n
 
 
 def measure_drag_many(body: str, reynolds: list[float], overrides: tuple[str, ...] = (),
-                      t_end_units: float | None = None, workers: int = 1,
-                      backend: str = "cpu") -> list[dict]:
+                      t_end_units=None, workers: int = 1, backend: str = "cpu",
+                      average_from_units=None) -> list[dict]:
     """``measure_drag`` at every Reynolds number, ``workers`` runs at a time; rows in order.
 
-    With ``workers`` > 1 the runs go to fresh (spawned) processes with one numba thread each;
-    the results do not depend on it (the SPH step is thread-count independent).
+    ``t_end_units``, ``average_from_units``: one value [D/U] for all runs, one per Reynolds
+    number, or None (``measure_drag``'s defaults). With ``workers`` > 1 the runs go to fresh (spawned) processes with one numba
+    thread each; the results do not depend on it (the SPH step is thread-count independent).
+    Jobs are started longest first (the pool then finishes soonest).
     """
-    jobs = [(body, float(re), tuple(overrides), t_end_units, backend) for re in reynolds]
+    n = len(reynolds)
+    jobs = [(body, float(re), tuple(overrides), t, backend, a) for re, t, a in
+            zip(reynolds, _per_run(t_end_units, n), _per_run(average_from_units, n), strict=True)]
     if workers <= 1 or len(jobs) == 1:
         return [_measure_job(j) for j in jobs]
     context = multiprocessing.get_context("spawn")  # no fork of a process with numba threads
@@ -171,8 +230,15 @@ def measure_drag_many(body: str, reynolds: list[float], overrides: tuple[str, ..
                                    initializer=_one_thread)
     except (OSError, NotImplementedError):  # no process support here (e.g. no /dev/shm)
         return [_measure_job(j) for j in jobs]
+    # cost ~ steps ~ run length x sound speed
+    order = sorted(range(len(jobs)), key=lambda i: -(jobs[i][3] or 1.0)
+                   * (sound_speed_factor(body, jobs[i][1]) or 10.0))
     with pool:
-        return list(pool.map(_measure_job, jobs))
+        rows = list(pool.map(_measure_job, [jobs[i] for i in order]))
+    out: list[dict] = [{}] * len(jobs)
+    for i, row in zip(order, rows, strict=True):
+        out[i] = row
+    return out
 
 
 def write_table(rows: list[dict], path: Path, append: bool = False) -> Path:

@@ -20,7 +20,10 @@ from pipelines.scenario import load_scenario
 from sph_core.mirror import MirrorPlanes
 from sph_core.system import make_particles
 
-CELL = ("tank.upper_m=[0.08,0.04,0.04]", "fluid.water.upper_m=[0.08,0.04,0.04]",
+# the whole cell (the scenario itself is a quarter cell; these keys make it whole and small)
+CELL = ("tank.lower_m=[0,0,0]", "fluid.water.lower_m=[0,0,0]", "tank.periodic=[true,true,true]",
+        "tank.symmetry=[]",
+        "tank.upper_m=[0.08,0.04,0.04]", "fluid.water.upper_m=[0.08,0.04,0.04]",
         "body.sphere.center_m=[0.025,0.02,0.02]", "coupling.fringe_start_m=0.06",
         "coupling.fringe_length_m=0.02", "coupling.reynolds_number=10")
 QUARTER = ("tank.lower_m=[0,0.02,0.02]", "fluid.water.lower_m=[0,0.02,0.02]",
@@ -94,4 +97,4 @@ def test_ghosts_are_images_and_link_back_after_a_sort():
 
 def test_symmetry_on_a_periodic_axis_is_a_scenario_error():
     with pytest.raises(ScenarioError, match="tank.symmetry"):
-        load_scenario("sphere-drag-3d", ['tank.symmetry=["y_min"]'])
+        load_scenario("sphere-drag-3d", ["tank.periodic=[true,true,true]"])

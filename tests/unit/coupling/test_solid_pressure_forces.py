@@ -12,7 +12,7 @@ import numpy as np
 from pipelines.coupled_case import build_coupled_case
 from pipelines.scenario import load_scenario
 
-CELL = ("tank.upper_m=[0.04,0.04]", "fluid.water.upper_m=[0.04,0.04]",
+CELL = ("tank.periodic=[true,true]", "tank.symmetry=[]", "tank.upper_m=[0.04,0.04]", "fluid.water.upper_m=[0.04,0.04]",
         "body.cylinder.center_m=[0.02,0.02]", "coupling.fringe_length_m=0",
         "sph.particle_spacing_m=0.002", "coupling.reynolds_number=1")
 STEPS = 30

@@ -45,6 +45,7 @@ def test_coupled_step_with_fringe_parity():
     from pipelines.scenario import load_scenario
 
     scn = load_scenario("cylinder-drag-2d", [
+        "tank.periodic=[true,true]", "tank.symmetry=[]",  # the whole cell: no mirror on cuda
         "sph.particle_spacing_m=5e-3", "tank.upper_m=[0.1,0.06]",
         "fluid.water.upper_m=[0.1,0.06]", "body.cylinder.center_m=[0.03,0.03]",
         "body.cylinder.radius_m=0.0075", "coupling.fringe_start_m=0.06",

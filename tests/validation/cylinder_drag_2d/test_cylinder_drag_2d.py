@@ -22,13 +22,14 @@ from pipelines.scenario import load_scenario
 TOL = 0.10  # relative C_d error, issue 5 acceptance 2
 REYNOLDS = [10.0, 20.0, 40.0]
 # small cell: fringe band 7.5-10 D, the cylinder 3 D downstream of it, D/dx = 4
-SMALL = ["sph.particle_spacing_m=2.5e-3", "tank.upper_m=[0.1,0.06]",
-         "fluid.water.upper_m=[0.1,0.06]", "body.cylinder.center_m=[0.03,0.03]",
+# (the half cell above the axis, as the scenario)
+SMALL = ["sph.particle_spacing_m=2.5e-3", "tank.upper_m=[0.1,0.03]",
+         "fluid.water.upper_m=[0.1,0.03]", "body.cylinder.center_m=[0.03,0.0]",
          "coupling.fringe_start_m=0.075", "coupling.fringe_length_m=0.025",
          "sph.expected_max_speed_m_s=0.015"]
 # the wider cell (blockage 1/16) of the slow comparison
-WIDE = ("tank.upper_m=[0.2,0.16]", "fluid.water.upper_m=[0.2,0.16]",
-        "body.cylinder.center_m=[0.06,0.08]", "coupling.fringe_start_m=0.17",
+WIDE = ("tank.upper_m=[0.2,0.08]", "fluid.water.upper_m=[0.2,0.08]",
+        "body.cylinder.center_m=[0.06,0.0]", "coupling.fringe_start_m=0.17",
         "sph.expected_max_speed_m_s=0.015")
 
 
