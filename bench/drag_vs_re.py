@@ -12,7 +12,10 @@ the reference curve with its +-10 % band, the raw and the corrected points of ev
 Usage: python bench/drag_vs_re.py cylinder --re 10 20 40 [--workers 2] [--out runs/drag]
        python bench/drag_vs_re.py cylinder --re 10 --t-end 16 --set tank.upper_m=[0.2,0.16] ...
        python bench/drag_vs_re.py sphere --re 1 10 100 [--set sph.particle_spacing_m=...]
-       python bench/drag_vs_re.py sphere --re 100 --backend cuda --set sph.particle_spacing_m=8e-4
+       python bench/drag_vs_re.py sphere --re 100 --backend cuda --set sph.particle_spacing_m=1.25e-3 \
+           --set tank.symmetry=[] --set tank.periodic=[true,true,true] \
+           --set tank.lower_m=[0,-0.04,-0.04] --set fluid.water.lower_m=[0,-0.04,-0.04]
+           (the GPU runs the whole cell: symmetry planes are CPU-only)
        python bench/drag_vs_re.py cylinder --plot-only --out DIR   (re-plot a table)
 """
 

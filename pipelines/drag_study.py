@@ -14,7 +14,7 @@ reference: the sphere in a fully periodic cube (a simple cubic array) at Re << 1
 The run length is the scenario's ``time.t_end_s`` unless given (in D/U); C_d is the mean over its
 last ``AVERAGE_FRACTION`` (the first third is the start-up from uniform flow: the wake forms and
 the impulsive start's pressure waves decay). The sound speed is chosen per Reynolds number
-(``sound_speed_factor``): at low Re the viscous pressure at the body's surface, ~ 3 rho U^2 / Re,
+(``run_settings``): at low Re the viscous pressure at the body's surface, ~ 3 rho U^2 / Re,
 exceeds the inertial rho U^2 / 2 that the usual c0 = 10 U_max is sized for.
 
 ``sphere-drag-3d`` is a quarter of its periodic cell: mirror planes through the sphere's axis and
@@ -51,26 +51,43 @@ SCENARIOS = {"cylinder": "cylinder-drag-2d", "sphere": "sphere-drag-3d"}
 AVERAGE_FRACTION = 2.0 / 3.0
 #: columns of ``write_table`` (``plot_drag_vs_re`` reads Re, Cd, Cd_corrected)
 COLUMNS = ("Re", "Cd", "Cd_corrected", "reference", "error", "error_corrected", "D_over_dx",
-           "box_D", "fringe_D", "particles", "steps", "sound_speed_U", "t_end_D_U", "average_from_D_U",
+           "box_D", "fringe_D", "particles", "steps", "sound_speed_U", "cfl", "t_end_D_U",
+           "average_from_D_U",
            "mean_velocity_m_s", "wall_s", "backend", "overrides")
 
 
-def sound_speed_factor(body: str, re: float) -> float | None:
-    """c0 / U of the drag run at ``re`` (None: the scenario's ``sph.sound_speed_factor``).
+#: sphere runs at Re <= LOW_RE: c0 / U and the CFL number (c0 = 60 U at the step of 30 U, CFL 0.2)
+LOW_RE, LOW_RE_SOUND_SPEED, LOW_RE_CFL = 10.0, 60.0, 0.4
 
-    Sphere: 30 at Re <= 10, 11 above. At D/dx = 4 the low-Re pressure drag depends on c0: Re = 1
-    and 10 in the 16 D x 8 D x 8 D cell gave -18.7 / -12.5 % at c0 = 11 U and -8.2 / -2.4 % at
-    30 U (tests/validation/sphere_drag_3d/README.md); at Re = 100 the pressure is inertial and
-    11 U (density variation (U / c0)^2 < 1 %) is enough.
+
+def run_settings(body: str, re: float) -> tuple[str, ...]:
+    """Scenario overrides of the drag run at ``re``: the sound speed c0 / U and the CFL number.
+
+    Sphere: c0 = 60 U at CFL 0.4 for Re <= 10 (the step of c0 = 30 U at CFL 0.2), 11 U at CFL
+    0.2 above. At D/dx = 4 the low-Re drag rises with c0: Re = 1 in the scenario's cell gives
+    C_d 24.55 / 25.3 / 26.0 at c0 = 30 / 45 / 60 U (-11.0 / -8.3 / -5.8 %,
+    tests/validation/sphere_drag_3d/README.md); at Re = 100 the pressure is inertial and 11 U
+    (density variation (U / c0)^2 < 1 %) is enough. Cylinder: the scenario's (c0 = 10 U).
     """
-    if body == "sphere":
-        return 30.0 if re <= 10.0 else 11.0
-    return None
+    if body != "sphere":
+        return ()
+    if re <= LOW_RE:
+        return (f"sph.sound_speed_factor={LOW_RE_SOUND_SPEED:g}", f"sph.cfl={LOW_RE_CFL:g}")
+    return ("sph.sound_speed_factor=11", "sph.cfl=0.2")
+
+
+def _steps_per_time(body: str, re: float) -> float:
+    """Relative cost of a run per unit time (for scheduling): c0 / CFL."""
+    settings = dict(o.split("=", 1) for o in run_settings(body, re))
+    return float(settings.get("sph.sound_speed_factor", 10.0)) / float(
+        settings.get("sph.cfl", 0.2))
 
 
 def simulated_fraction(scn) -> float:
-    """Fraction of the body inside the computational domain: 1/2 per symmetry plane through its
-    centre (its force column is the force on that part) [-]."""
+    """Fraction of the first body inside the computational domain [-].
+
+    1/2 per symmetry plane through its centre; its force column is the force on that part.
+    """
     fraction = 1.0
     for face in scn.tank.symmetry:
         k = "xyz".index(face[0])
@@ -94,17 +111,16 @@ def measure_drag(body: str, re: float, overrides: tuple[str, ...] = (),
     Args:
         body: "cylinder" or "sphere".
         re: Reynolds number U D / nu (``coupling.reynolds_number``).
-        overrides: scenario ``--set`` strings (cell, spacing ...; after the per-Re sound speed
-            ``sound_speed_factor``, so ``sph.sound_speed_factor=...`` here wins).
+        overrides: scenario ``--set`` strings (cell, spacing ...; after ``run_settings``, so
+            ``sph.sound_speed_factor=...`` here wins).
         t_end_units: run length in D/U (None: the scenario's ``time.t_end_s``).
         backend: "cpu" or "cuda" (the whole coupled step on the GPU).
         log: optional callable(t, C_d of the window so far), as in ``run_drag``.
         average_from_units: start of the averaging window [D/U] (None: the last
             ``AVERAGE_FRACTION`` of the run).
     """
-    factor = sound_speed_factor(body, re)
-    per_re = () if factor is None else (f"sph.sound_speed_factor={factor}",)
-    scn = load_scenario(SCENARIOS[body], [f"coupling.reynolds_number={re}", *per_re, *overrides])
+    scn = load_scenario(SCENARIOS[body], [f"coupling.reynolds_number={re}",
+                                          *run_settings(body, re), *overrides])
     system = build_coupled_case(scn).system(backend=backend)
     d = round_body_diameter(scn)
     u = abs(scn.coupling.hold_mean_velocity_m_s[0])
@@ -128,6 +144,7 @@ def measure_drag(body: str, re: float, overrides: tuple[str, ...] = (),
         "fringe_D": scn.coupling.fringe_length_m / d,
         "particles": system.fluid.count + system.solids.count, "steps": r["steps"],
         "sound_speed_U": scn.sph.sound_speed_factor * scn.expected_max_speed() / u,
+        "cfl": scn.sph.cfl,
         "t_end_D_U": t_end * u / d, "average_from_D_U": average_from * u / d,
         "mean_velocity_m_s": r["mean_velocity"], "wall_s": time.perf_counter() - start,
         "overrides": " ".join(overrides), "backend": backend,
@@ -135,7 +152,8 @@ def measure_drag(body: str, re: float, overrides: tuple[str, ...] = (),
 
 
 #: defaults of the low-Re cell (see the module docstring)
-LOW_RE_SETTINGS = ("sph.expected_max_speed_m_s=0.03", "sph.delta_sph=0.1")
+LOW_RE_SETTINGS = ("sph.sound_speed_factor=10", "sph.cfl=0.2", "sph.expected_max_speed_m_s=0.03",
+                   "sph.delta_sph=0.1")
 
 
 def measure_stokes_array(ratio: float, pitch: float, re: float, t_end_units: float,
@@ -215,9 +233,10 @@ def measure_drag_many(body: str, reynolds: list[float], overrides: tuple[str, ..
     """``measure_drag`` at every Reynolds number, ``workers`` runs at a time; rows in order.
 
     ``t_end_units``, ``average_from_units``: one value [D/U] for all runs, one per Reynolds
-    number, or None (``measure_drag``'s defaults). With ``workers`` > 1 the runs go to fresh (spawned) processes with one numba
-    thread each; the results do not depend on it (the SPH step is thread-count independent).
-    Jobs are started longest first (the pool then finishes soonest).
+    number, or None (``measure_drag``'s defaults). With ``workers`` > 1 the runs go to fresh
+    (spawned) processes with one numba thread each; the results do not depend on it (the SPH
+    step is thread-count independent). Jobs are started longest first (the pool then finishes
+    soonest).
     """
     n = len(reynolds)
     jobs = [(body, float(re), tuple(overrides), t, backend, a) for re, t, a in
@@ -232,7 +251,7 @@ def measure_drag_many(body: str, reynolds: list[float], overrides: tuple[str, ..
         return [_measure_job(j) for j in jobs]
     # cost ~ steps ~ run length x sound speed
     order = sorted(range(len(jobs)), key=lambda i: -(jobs[i][3] or 1.0)
-                   * (sound_speed_factor(body, jobs[i][1]) or 10.0))
+                   * _steps_per_time(body, jobs[i][1]))
     with pool:
         rows = list(pool.map(_measure_job, [jobs[i] for i in order]))
     out: list[dict] = [{}] * len(jobs)

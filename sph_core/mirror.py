@@ -79,6 +79,7 @@ class MirrorPlanes:
     """
 
     def __init__(self, planes, support: float) -> None:
+        """Check the planes (one per side and axis, two on an axis >= 2 supports apart)."""
         self.support = float(support)
         self.lower = np.full(3, np.nan)
         self.upper = np.full(3, np.nan)

@@ -46,6 +46,7 @@ def _run(overrides):
 
 
 def test_quarter_cell_reproduces_the_whole_cell():
+    """Drag and particle paths of the quarter equal the whole cell's to round-off."""
     drag_full, start_full, end_full, full = _run(CELL)
     drag_q, start_q, end_q, quarter = _run(CELL + QUARTER)
     assert full.fluid.count == 8136 and quarter.fluid.count == 2034  # 4 x 2034 = 8136
@@ -63,6 +64,7 @@ def test_quarter_cell_reproduces_the_whole_cell():
 
 
 def test_ghosts_are_images_and_link_back_after_a_sort():
+    """Edge particles get three images; the link copies fields from the partners."""
     planes = MirrorPlanes([(1, -1, 0.0), (2, -1, 0.0), (2, 1, 1.0)], support=0.1)
     # rows x, y, z; particle 0 (y = 0.05, z = 0.01) is near y_min and z_min: three images;
     # particle 1 (z = 0.02) is near z_min only; particle 2 near no plane
@@ -96,5 +98,6 @@ def test_ghosts_are_images_and_link_back_after_a_sort():
 
 
 def test_symmetry_on_a_periodic_axis_is_a_scenario_error():
+    """A symmetry face on a periodic axis names the key."""
     with pytest.raises(ScenarioError, match="tank.symmetry"):
         load_scenario("sphere-drag-3d", ["tank.periodic=[true,true,true]"])

@@ -19,21 +19,23 @@ from pipelines.plots import plot_drag_vs_re
 
 TOL = 0.10  # relative C_d error, issue 5 acceptance 2
 REYNOLDS = [1.0, 10.0, 100.0]
-# run lengths [D/U], C_d over the last 2/3: Re = 1 needs longer to settle (README.md)
+# run lengths and starts of the C_d window [D/U]: after the start-up transient, which lasts
+# longest at Re = 1 (C_d over 0.5 D/U intervals in README.md)
 LENGTHS = [6.0, 5.0, 5.0]
+AVERAGE_FROM = [3.5, 3.0, 2.0]
 
 
 def test_sphere_drag_matches_clift_gauvin(tmp_path):
     """C_d within 10 % of Clift-Gauvin at Re = 1, 10, 100; the mean velocity held at U."""
     rows = measure_drag_many("sphere", REYNOLDS, t_end_units=LENGTHS,
-                             workers=min(2, os.cpu_count() or 1))
+                             average_from_units=AVERAGE_FROM, workers=min(2, os.cpu_count() or 1))
     table = write_table(rows, tmp_path / "sphere_drag.csv")
     png = plot_drag_vs_re(table, tmp_path / "plots" / "drag_vs_re.png", "sphere")
     assert png.stat().st_size > 0
     for r in rows:
         print(f"Re {r['Re']:g}: C_d {r['Cd']:.3f} vs Clift-Gauvin {r['reference']:.3f}: "
-              f"{100 * r['error']:+.1f} % (c0 {r['sound_speed_U']:g} U, {r['steps']} steps, "
-              f"{r['wall_s']:.0f} s), mean U {r['mean_velocity_m_s']:.6f} m/s")
+              f"{100 * r['error']:+.1f} % (c0 {r['sound_speed_U']:g} U, CFL {r['cfl']:g}, "
+              f"{r['steps']} steps, {r['wall_s']:.0f} s), mean U {r['mean_velocity_m_s']:.6f} m/s")
         # the band and the feedback share the control: the mean settles within 1 % of U
         assert r["mean_velocity_m_s"] == pytest.approx(0.01, rel=1e-2)
     for r in rows:
