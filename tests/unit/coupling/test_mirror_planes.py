@@ -101,3 +101,25 @@ def test_symmetry_on_a_periodic_axis_is_a_scenario_error():
     """A symmetry face on a periodic axis names the key."""
     with pytest.raises(ScenarioError, match="tank.symmetry"):
         load_scenario("sphere-drag-3d", ["tank.periodic=[true,true,true]"])
+
+
+def test_quarter_cell_one_and_two_threads_identical():
+    """The mirror bookkeeping keeps the run independent of the thread count (bitwise)."""
+    import numba
+
+    before = numba.get_num_threads()
+    hashes = []
+    try:
+        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(threads)
+            system = build_coupled_case(
+                load_scenario("sphere-drag-3d", list(CELL + QUARTER))).system()
+            for _ in range(20):
+                system.step()
+            order = np.argsort(system.host("fluid", "ids"))
+            hashes.append((system.host("fluid", "position")[:, order].tobytes(),
+                           system.host("fluid", "velocity")[:, order].tobytes(),
+                           system.body_force.tobytes()))
+    finally:
+        numba.set_num_threads(before)
+    assert hashes[0] == hashes[1]
