@@ -274,7 +274,7 @@ def plot_drag_vs_re(table: Path, path: Path, body: str = "cylinder") -> Path:
         ax.set_xticks([10, 15, 20, 30, 40])
         ax.set_yticks([1.0, 1.5, 2.0, 3.0, 4.0])
     for axis in (ax.xaxis, ax.yaxis):
-        axis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        axis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))  # 0.1, not 0
         axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.set_xlabel("Re = U D / nu")
     ax.set_ylabel("C_d")

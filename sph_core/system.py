@@ -10,6 +10,10 @@ particles (walls now; moving bodies once the coupling drives their kinematics). 
 5. predictor v' = v + a dt, then the velocity-correction interaction with the solids;
 6. continuity rate from the corrected velocities, then density and position update
    (symplectic Euler for the velocity-density pair), periodic wrap.
+
+With symmetry planes (``SphParameters.mirror_planes``) both families get their mirror ghosts
+before the sort and lose them after the drift (``sph_core.mirror``); between the phases the
+ghosts copy their partners' fields.
 """
 
 from __future__ import annotations
