@@ -14,7 +14,7 @@ reference: the sphere in a fully periodic cube (a simple cubic array) at Re << 1
 The run length is the scenario's ``time.t_end_s`` unless given (in D/U); C_d is the mean over its
 last ``AVERAGE_FRACTION`` (the first third is the start-up from uniform flow: the wake forms and
 the impulsive start's pressure waves decay). The sound speed is chosen per Reynolds number
-(``run_settings``): at low Re the viscous pressure at the body's surface, ~ 3 rho U^2 / Re,
+(``sound_speed_and_cfl``): at low Re the viscous pressure at the body's surface, ~ 3 rho U^2 / Re,
 exceeds the inertial rho U^2 / 2 that the usual c0 = 10 U_max is sized for.
 
 ``sphere-drag-3d`` is a quarter of its periodic cell: mirror planes through the sphere's axis and
@@ -60,27 +60,26 @@ COLUMNS = ("Re", "Cd", "Cd_corrected", "reference", "error", "error_corrected", 
 LOW_RE, LOW_RE_SOUND_SPEED, LOW_RE_CFL = 10.0, 60.0, 0.4
 
 
-def run_settings(body: str, re: float) -> tuple[str, ...]:
-    """Scenario overrides of the drag run at ``re``: the sound speed c0 / U and the CFL number.
+def sound_speed_and_cfl(body: str, re: float) -> tuple[float, float] | None:
+    """(c0 / U, CFL number) of the drag run at ``re``; None: the scenario's.
 
     Sphere: c0 = 60 U at CFL 0.4 for Re <= 10 (the step of c0 = 30 U at CFL 0.2), 11 U at CFL
     0.2 above. At D/dx = 4 the low-Re drag rises with c0: Re = 1 in the scenario's cell gives
-    C_d 24.55 / 25.3 / 26.0 at c0 = 30 / 45 / 60 U (-11.0 / -8.3 / -5.8 %,
+    C_d 24.55 / 25.3 / 26.0 at c0 = 30 / 45 / 60 U (-11.0 / -8.3 / -5.7 %,
     tests/validation/sphere_drag_3d/README.md); at Re = 100 the pressure is inertial and 11 U
     (density variation (U / c0)^2 < 1 %) is enough. Cylinder: the scenario's (c0 = 10 U).
     """
     if body != "sphere":
+        return None
+    return (LOW_RE_SOUND_SPEED, LOW_RE_CFL) if re <= LOW_RE else (11.0, 0.2)
+
+
+def run_settings(body: str, re: float) -> tuple[str, ...]:
+    """``sound_speed_and_cfl`` as scenario overrides."""
+    settings = sound_speed_and_cfl(body, re)
+    if settings is None:
         return ()
-    if re <= LOW_RE:
-        return (f"sph.sound_speed_factor={LOW_RE_SOUND_SPEED:g}", f"sph.cfl={LOW_RE_CFL:g}")
-    return ("sph.sound_speed_factor=11", "sph.cfl=0.2")
-
-
-def _steps_per_time(body: str, re: float) -> float:
-    """Relative cost of a run per unit time (for scheduling): c0 / CFL."""
-    settings = dict(o.split("=", 1) for o in run_settings(body, re))
-    return float(settings.get("sph.sound_speed_factor", 10.0)) / float(
-        settings.get("sph.cfl", 0.2))
+    return (f"sph.sound_speed_factor={settings[0]:g}", f"sph.cfl={settings[1]:g}")
 
 
 def simulated_fraction(scn) -> float:
@@ -249,9 +248,11 @@ def measure_drag_many(body: str, reynolds: list[float], overrides: tuple[str, ..
                                    initializer=_one_thread)
     except (OSError, NotImplementedError):  # no process support here (e.g. no /dev/shm)
         return [_measure_job(j) for j in jobs]
-    # cost ~ steps ~ run length x sound speed
-    order = sorted(range(len(jobs)), key=lambda i: -(jobs[i][3] or 1.0)
-                   * _steps_per_time(body, jobs[i][1]))
+    def cost(job) -> float:  # ~ steps ~ run length x c0 / CFL
+        c0, cfl = sound_speed_and_cfl(body, job[1]) or (1.0, 1.0)
+        return (job[3] or 1.0) * c0 / cfl
+
+    order = sorted(range(len(jobs)), key=lambda i: -cost(jobs[i]))
     with pool:
         rows = list(pool.map(_measure_job, [jobs[i] for i in order]))
     out: list[dict] = [{}] * len(jobs)

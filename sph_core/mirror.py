@@ -40,10 +40,6 @@ from sph_core.errors import InputError
 _AXIS_SETS = ((0,), (1,), (2,), (0, 1), (0, 2), (1, 2), (0, 1, 2))
 
 
-def _family_rows(family) -> tuple[str, ...]:
-    return type(family)._ROWS
-
-
 @dataclass
 class MirrorLink:
     """Ghost slots and their partners' slots in one cell-sorted family.
@@ -144,7 +140,7 @@ class MirrorPlanes:
         code = np.concatenate(ghost_codes)
         sign, offset = self._reflection(code)
         arrays = {}
-        for name in _family_rows(family):
+        for name in type(family)._ROWS:
             a = getattr(family, name)
             image = a[:, src] * sign
             if name == "position":
@@ -193,7 +189,7 @@ class MirrorPlanes:
         if keep.all():
             return family, keep
         arrays = {}
-        for name in _family_rows(family):
+        for name in type(family)._ROWS:
             arrays[name] = np.ascontiguousarray(getattr(family, name)[:, keep])
         for name in (*type(family)._VALUES, *type(family)._INTS):
             arrays[name] = getattr(family, name)[keep]

@@ -2,15 +2,14 @@
 
 In make test: the scenario ``sphere-drag-3d`` (a quarter of a 16 D x 8 D x 8 D periodic cell
 with symmetry planes through the sphere's axis, fringe band, D/dx = 4) at Re = 1, 10 and 100,
-C_d within 10 % of the Clift-Gauvin correlation (Clift, Grace & Weber 1978), the three runs in
-two one-thread processes; writes drag_vs_re.png with the reference curve. No blockage correction
-(README.md: the lateral pitch of 8 D is 1.2 % area blockage). The ``slow`` Stokes-array check
+C_d within 10 % of the Clift-Gauvin correlation (Clift, Grace & Weber 1978), the three runs at
+once in one-thread processes (on 2 cores they end sooner than in two rounds); writes
+drag_vs_re.png with the reference curve. No blockage correction (README.md: the lateral pitch
+of 8 D is 1.2 % area blockage). The ``slow`` Stokes-array check
 (a fully periodic 4 D cube, Re = 0.3, against the exact drag of a simple cubic array, Sangani &
 Acrivos 1982) shows the sphere's pressure-drag deficit at D/dx = 4 in Stokes flow: it fails, and
 is marked so.
 """
-
-import os
 
 import pytest
 
@@ -28,7 +27,7 @@ AVERAGE_FROM = [3.5, 3.0, 2.0]
 def test_sphere_drag_matches_clift_gauvin(tmp_path):
     """C_d within 10 % of Clift-Gauvin at Re = 1, 10, 100; the mean velocity held at U."""
     rows = measure_drag_many("sphere", REYNOLDS, t_end_units=LENGTHS,
-                             average_from_units=AVERAGE_FROM, workers=min(2, os.cpu_count() or 1))
+                             average_from_units=AVERAGE_FROM, workers=len(REYNOLDS))
     table = write_table(rows, tmp_path / "sphere_drag.csv")
     png = plot_drag_vs_re(table, tmp_path / "plots" / "drag_vs_re.png", "sphere")
     assert png.stat().st_size > 0
