@@ -82,18 +82,13 @@ def run_settings(body: str, re: float) -> tuple[str, ...]:
     return (f"sph.sound_speed_factor={settings[0]:g}", f"sph.cfl={settings[1]:g}")
 
 
-def simulated_fraction(scn) -> float:
-    """Fraction of the first body inside the computational domain [-].
+def simulated_fraction(params, center) -> float:
+    """Fraction of a body centred at ``center`` (3,) inside the domain of ``params`` [-].
 
-    1/2 per symmetry plane through its centre; its force column is the force on that part.
+    1/2 per symmetry plane (``SphParameters.mirror_planes``) through its centre; its force
+    column is the force on that part.
     """
-    fraction = 1.0
-    for face in scn.tank.symmetry:
-        k = "xyz".index(face[0])
-        at = scn.tank.lower_m[k] if face.endswith("min") else scn.tank.upper_m[k]
-        if abs(scn.body[0].center_m[k] - at) < 1e-12:
-            fraction *= 0.5
-    return fraction
+    return 0.5 ** sum(abs(center[k] - at) < 1e-12 for k, _, at in params.mirror_planes)
 
 
 def lateral_period(scn) -> float:
@@ -129,7 +124,7 @@ def measure_drag(body: str, re: float, overrides: tuple[str, ...] = (),
     k = [b.name for b in system.bodies].index(scn.body[0].name)
     start = time.perf_counter()
     r = run_drag(system, k, d, u, scn.sph.rho0_kg_m3, t_end, average_from, log=log,
-                 body_fraction=simulated_fraction(scn))
+                 body_fraction=simulated_fraction(system.params, system.bodies[k].center))
     box = [hi - lo for lo, hi in zip(scn.tank.lower_m, scn.tank.upper_m, strict=True)]
     # 2-D: the lateral period W acts as a slip channel of width W (coupling.drag)
     corrected = (blockage_corrected_cd(r["cd"], d, lateral_period(scn)) if scn.dimension == 2

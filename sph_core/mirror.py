@@ -36,7 +36,7 @@ import numpy as np
 
 from sph_core.errors import InputError
 
-#: the three non-empty subsets of the axes an image can be reflected on, by axis count
+#: the seven non-empty subsets of the axes an image can be reflected on, by axis count
 _AXIS_SETS = ((0,), (1,), (2,), (0, 1), (0, 2), (1, 2), (0, 1, 2))
 
 
