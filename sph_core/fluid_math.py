@@ -11,6 +11,12 @@ References:
     doi:10.1016/j.cpc.2008.12.004 (delta-SPH density diffusion).
     Adami, Hu & Adams (2012), J. Comput. Phys. 231, 7057-7075, doi:10.1016/j.jcp.2012.05.005
     (pressure of solid particles from the surrounding fluid).
+    Fourtakas, Dominguez, Vacondio & Rogers (2019), Comput. Fluids 190, 346-361,
+    doi:10.1016/j.compfluid.2019.06.009 (hydrostatic-consistent density diffusion).
+    Sun, Colagrossi, Marrone & Zhang (2017), Comput. Methods Appl. Mech. Engrg. 315, 25-49,
+    doi:10.1016/j.cma.2016.12.024 (delta-plus-SPH particle shifting).
+    Lind, Xu, Stansby & Rogers (2012), J. Comput. Phys. 231, 1499-1523,
+    doi:10.1016/j.jcp.2011.10.027 (free-surface detection and tangential shifting).
 """
 
 import math
@@ -62,6 +68,42 @@ def monaghan_viscous_factor(
     if v_dot_r >= 0.0:
         return 0.0
     return -alpha * c0 * h * v_dot_r / (0.5 * (rho_a + rho_b) * (r2 + 0.01 * h * h))
+
+
+def pair_acceleration(
+    p_a: float, rho_a: float, p_b: float, rho_b: float, m_b: float,
+    rx: float, ry: float, rz: float, r2: float, vx: float, vy: float, vz: float,
+    wx: float, wy: float, wz: float, fw: float, h: float, mu: float, alpha_av: float, c0: float,
+) -> tuple[float, float, float]:
+    """Acceleration of a from one neighbour b: pressure + artificial viscosity + laminar viscosity.
+
+    dv_a/dt += -m_b (p_a/rho_a^2 + p_b/rho_b^2 + Pi_ab) grad_a W_ab
+               + m_b (2 mu) (r_ab . grad_a W_ab) w_ab / (rho_a rho_b (r^2 + 0.01 h^2))
+    with grad_a W_ab = fw r_ab. The one definition of the SPH pair force: every pass that needs it
+    (fluid-fluid and fluid-solid momentum, the fluid's force on a solid) calls this function, so
+    the force on a solid particle is bitwise minus m_f times this (momentum conservation needs the
+    same operands in the same order on both sides of a pair).
+
+    Args:
+        p_a, rho_a, p_b, rho_b: pressures [Pa] and densities [kg/m^3] of a and b.
+        m_b: mass of b [kg] (rho_s V_s for a solid particle).
+        rx, ry, rz, r2: r_ab = x_a - x_b [m] and |r_ab|^2 [m^2].
+        vx, vy, vz: v_a - v_b [m/s] (artificial viscosity).
+        wx, wy, wz: v_a - w_b [m/s], w_b the velocity the laminar viscosity sees (v_b, or the
+            Adami no-slip wall velocity 2 v_s - v~_s of a solid).
+        fw: (dW/dr)/r of the kernel at |r_ab| [1/m^(dim+2)].
+        h: smoothing length [m]; mu: dynamic viscosity [Pa s] (both particles).
+        alpha_av: Monaghan coefficient (0 = off); c0: sound speed [m/s].
+
+    Returns:
+        (ax, ay, az) [m/s^2].
+    """
+    pf = pressure_pair_factor(p_a, rho_a, p_b, rho_b)
+    if alpha_av != 0.0:
+        pf += monaghan_viscous_factor(vx * rx + vy * ry + vz * rz, alpha_av, c0, h, rho_a, rho_b, r2)
+    fp = m_b * pf * fw
+    fv = m_b * morris_viscous_factor(mu, mu, rho_a, rho_b, r2, h) * fw * r2
+    return -fp * rx + fv * wx, -fp * ry + fv * wy, -fp * rz + fv * wz
 
 
 def delta_sph_factor(rho_a: float, rho_b: float, r2: float, h: float) -> float:

@@ -18,6 +18,7 @@ import numpy as np
 from numba import njit, prange
 
 from sph_core import fluid_math, kernel_math
+from sph_core.backends import compile_composite
 from sph_core.kernel_math import SUPPORT_CELLS
 
 _jit_inline = njit(inline="always", cache=True)
@@ -30,6 +31,11 @@ morris_viscous_factor = _jit_inline(fluid_math.morris_viscous_factor)
 delta_sph_factor = _jit_inline(fluid_math.delta_sph_factor)
 monaghan_viscous_factor = _jit_inline(fluid_math.monaghan_viscous_factor)
 solid_contact_weight = _jit_inline(fluid_math.solid_contact_weight)
+pair_acceleration = compile_composite(fluid_math.pair_acceleration, _jit_inline, {
+    "pressure_pair_factor": pressure_pair_factor,
+    "monaghan_viscous_factor": monaghan_viscous_factor,
+    "morris_viscous_factor": morris_viscous_factor,
+})
 
 
 @_jit_inline
@@ -322,21 +328,16 @@ def compute_acceleration(
                             continue
                         # grad_a W_ab = fw * r_ab; r_ab . grad_a W_ab = fw * r2
                         fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
-                        m_b = f_mass[b]
-                        rho_b = f_rho[b]
                         vx = vxa - f_vel[0, b]
                         vy = vya - f_vel[1, b]
                         vz = vza - f_vel[2, b]
-                        pf = pressure_pair_factor(p_a, rho_a, f_p[b], rho_b)
-                        if alpha_av != 0.0:
-                            pf += monaghan_viscous_factor(
-                                vx * rx + vy * ry + vz * rz, alpha_av, c0, h, rho_a, rho_b, r2
-                            )
-                        fp = m_b * pf * fw
-                        fv = m_b * morris_viscous_factor(mu, mu, rho_a, rho_b, r2, h) * fw * r2
-                        ax += -fp * rx + fv * vx
-                        ay += -fp * ry + fv * vy
-                        az += -fp * rz + fv * vz
+                        dax, day, daz = pair_acceleration(
+                            p_a, rho_a, f_p[b], f_rho[b], f_mass[b], rx, ry, rz, r2,
+                            vx, vy, vz, vx, vy, vz, fw, h, mu, alpha_av, c0,
+                        )
+                        ax += dax
+                        ay += day
+                        az += daz
                     p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
                     for kk in range(p1 - p0 + q1 - q0):
                         s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
@@ -348,20 +349,15 @@ def compute_acceleration(
                             continue
                         fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
                         rho_s = s_rho[s]
-                        m_s = rho_s * s_volume[s]
-                        vx = vxa - s_vel[0, s]
-                        vy = vya - s_vel[1, s]
-                        vz = vza - s_vel[2, s]
-                        pf = pressure_pair_factor(p_a, rho_a, s_p[s], rho_s)
-                        if alpha_av != 0.0:
-                            pf += monaghan_viscous_factor(
-                                vx * rx + vy * ry + vz * rz, alpha_av, c0, h, rho_a, rho_s, r2
-                            )
-                        fp = m_s * pf * fw
-                        fv = m_s * morris_viscous_factor(mu, mu, rho_a, rho_s, r2, h) * fw * r2
-                        ax += -fp * rx + fv * (vxa - s_vel_visc[0, s])
-                        ay += -fp * ry + fv * (vya - s_vel_visc[1, s])
-                        az += -fp * rz + fv * (vza - s_vel_visc[2, s])
+                        dax, day, daz = pair_acceleration(
+                            p_a, rho_a, s_p[s], rho_s, rho_s * s_volume[s], rx, ry, rz, r2,
+                            vxa - s_vel[0, s], vya - s_vel[1, s], vza - s_vel[2, s],
+                            vxa - s_vel_visc[0, s], vya - s_vel_visc[1, s],
+                            vza - s_vel_visc[2, s], fw, h, mu, alpha_av, c0,
+                        )
+                        ax += dax
+                        ay += day
+                        az += daz
         acc[0, a] = ax + gravity[0]
         acc[1, a] = ay + gravity[1]
         acc[2, a] = az + gravity[2]
@@ -752,21 +748,17 @@ def compute_solid_forces(
                         if r2 >= support2:
                             continue
                         fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
-                        rho_f = f_rho[f]
-                        vx = f_vel[0, f] - s_vel[0, s]
-                        vy = f_vel[1, f] - s_vel[1, s]
-                        vz = f_vel[2, f] - s_vel[2, s]
-                        pf = pressure_pair_factor(f_p[f], rho_f, s_p[s], rho_s)
-                        if alpha_av != 0.0:
-                            pf += monaghan_viscous_factor(
-                                vx * rx + vy * ry + vz * rz, alpha_av, c0, h, rho_f, rho_s, r2
-                            )
-                        fp = m_s * pf * fw
-                        fv = m_s * morris_viscous_factor(mu, mu, rho_f, rho_s, r2, h) * fw * r2
+                        vxf, vyf, vzf = f_vel[0, f], f_vel[1, f], f_vel[2, f]
+                        dax, day, daz = pair_acceleration(
+                            f_p[f], f_rho[f], s_p[s], rho_s, m_s, rx, ry, rz, r2,
+                            vxf - s_vel[0, s], vyf - s_vel[1, s], vzf - s_vel[2, s],
+                            vxf - s_vel_visc[0, s], vyf - s_vel_visc[1, s],
+                            vzf - s_vel_visc[2, s], fw, h, mu, alpha_av, c0,
+                        )
                         m_f = f_mass[f]
-                        fx -= m_f * (-fp * rx + fv * (f_vel[0, f] - s_vel_visc[0, s]))
-                        fy -= m_f * (-fp * ry + fv * (f_vel[1, f] - s_vel_visc[1, s]))
-                        fz -= m_f * (-fp * rz + fv * (f_vel[2, f] - s_vel_visc[2, s]))
+                        fx -= m_f * dax
+                        fy -= m_f * day
+                        fz -= m_f * daz
         force[0, s] = fx
         force[1, s] = fy
         force[2, s] = fz

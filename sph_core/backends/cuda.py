@@ -36,8 +36,9 @@ import os
 import numpy as np
 from numba import cuda, float64, int64
 
-from sph_core.kernel_math import SUPPORT_CELLS
 from sph_core import fluid_math, kernel_math
+from sph_core.backends import compile_composite
+from sph_core.kernel_math import SUPPORT_CELLS
 
 #: True under the CUDA simulator (NUMBA_ENABLE_CUDASIM=1), where every thread is a Python thread.
 SIMULATOR = os.environ.get("NUMBA_ENABLE_CUDASIM") == "1"
@@ -58,6 +59,11 @@ morris_viscous_factor = _device(fluid_math.morris_viscous_factor)
 delta_sph_factor = _device(fluid_math.delta_sph_factor)
 monaghan_viscous_factor = _device(fluid_math.monaghan_viscous_factor)
 solid_contact_weight = _device(fluid_math.solid_contact_weight)
+pair_acceleration = compile_composite(fluid_math.pair_acceleration, _device, {
+    "pressure_pair_factor": pressure_pair_factor,
+    "monaghan_viscous_factor": monaghan_viscous_factor,
+    "morris_viscous_factor": morris_viscous_factor,
+})
 
 
 @cuda.jit(device=True)
@@ -489,21 +495,16 @@ def _acceleration_kernel(
                     if r2 >= support2 or b == a:
                         continue
                     fw = kernel_dw_dr_over_r(math.sqrt(r2), h, norm)
-                    m_b = f_mass[b]
-                    rho_b = f_rho[b]
                     vx = vxa - f_vel[0, b]
                     vy = vya - f_vel[1, b]
                     vz = vza - f_vel[2, b]
-                    pf = pressure_pair_factor(p_a, rho_a, f_p[b], rho_b)
-                    if alpha_av != 0.0:
-                        pf += monaghan_viscous_factor(
-                            vx * rx + vy * ry + vz * rz, alpha_av, c0, h, rho_a, rho_b, r2
-                        )
-                    fp = m_b * pf * fw
-                    fv = m_b * morris_viscous_factor(mu, mu, rho_a, rho_b, r2, h) * fw * r2
-                    ax += -fp * rx + fv * vx
-                    ay += -fp * ry + fv * vy
-                    az += -fp * rz + fv * vz
+                    dax, day, daz = pair_acceleration(
+                        p_a, rho_a, f_p[b], f_rho[b], f_mass[b], rx, ry, rz, r2,
+                        vx, vy, vz, vx, vy, vz, fw, h, mu, alpha_av, c0,
+                    )
+                    ax += dax
+                    ay += day
+                    az += daz
                 for s in range(s_cell_start[c], s_cell_start[c + 1]):
                     rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
                     ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
@@ -513,20 +514,15 @@ def _acceleration_kernel(
                         continue
                     fw = kernel_dw_dr_over_r(math.sqrt(r2), h, norm)
                     rho_s = s_rho[s]
-                    m_s = rho_s * s_volume[s]
-                    vx = vxa - s_vel[0, s]
-                    vy = vya - s_vel[1, s]
-                    vz = vza - s_vel[2, s]
-                    pf = pressure_pair_factor(p_a, rho_a, s_p[s], rho_s)
-                    if alpha_av != 0.0:
-                        pf += monaghan_viscous_factor(
-                            vx * rx + vy * ry + vz * rz, alpha_av, c0, h, rho_a, rho_s, r2
-                        )
-                    fp = m_s * pf * fw
-                    fv = m_s * morris_viscous_factor(mu, mu, rho_a, rho_s, r2, h) * fw * r2
-                    ax += -fp * rx + fv * (vxa - s_vel_visc[0, s])
-                    ay += -fp * ry + fv * (vya - s_vel_visc[1, s])
-                    az += -fp * rz + fv * (vza - s_vel_visc[2, s])
+                    dax, day, daz = pair_acceleration(
+                        p_a, rho_a, s_p[s], rho_s, rho_s * s_volume[s], rx, ry, rz, r2,
+                        vxa - s_vel[0, s], vya - s_vel[1, s], vza - s_vel[2, s],
+                        vxa - s_vel_visc[0, s], vya - s_vel_visc[1, s], vza - s_vel_visc[2, s],
+                        fw, h, mu, alpha_av, c0,
+                    )
+                    ax += dax
+                    ay += day
+                    az += daz
     acc[0, a] = ax + gravity[0]
     acc[1, a] = ay + gravity[1]
     acc[2, a] = az + gravity[2]
@@ -1110,21 +1106,17 @@ def _solid_forces_kernel(
                     if r2 >= support2:
                         continue
                     fw = kernel_dw_dr_over_r(math.sqrt(r2), h, norm)
-                    rho_f = f_rho[f]
-                    vx = f_vel[0, f] - s_vel[0, s]
-                    vy = f_vel[1, f] - s_vel[1, s]
-                    vz = f_vel[2, f] - s_vel[2, s]
-                    pf = pressure_pair_factor(f_p[f], rho_f, s_p[s], rho_s)
-                    if alpha_av != 0.0:
-                        pf += monaghan_viscous_factor(
-                            vx * rx + vy * ry + vz * rz, alpha_av, c0, h, rho_f, rho_s, r2
-                        )
-                    fp = m_s * pf * fw
-                    fv = m_s * morris_viscous_factor(mu, mu, rho_f, rho_s, r2, h) * fw * r2
+                    vxf, vyf, vzf = f_vel[0, f], f_vel[1, f], f_vel[2, f]
+                    dax, day, daz = pair_acceleration(
+                        f_p[f], f_rho[f], s_p[s], rho_s, m_s, rx, ry, rz, r2,
+                        vxf - s_vel[0, s], vyf - s_vel[1, s], vzf - s_vel[2, s],
+                        vxf - s_vel_visc[0, s], vyf - s_vel_visc[1, s], vzf - s_vel_visc[2, s],
+                        fw, h, mu, alpha_av, c0,
+                    )
                     m_f = f_mass[f]
-                    fx -= m_f * (-fp * rx + fv * (f_vel[0, f] - s_vel_visc[0, s]))
-                    fy -= m_f * (-fp * ry + fv * (f_vel[1, f] - s_vel_visc[1, s]))
-                    fz -= m_f * (-fp * rz + fv * (f_vel[2, f] - s_vel_visc[2, s]))
+                    fx -= m_f * dax
+                    fy -= m_f * day
+                    fz -= m_f * daz
     force[0, s] = fx
     force[1, s] = fy
     force[2, s] = fz
