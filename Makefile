@@ -15,6 +15,7 @@ PIP_ENV := PYTHONWARNINGS="ignore:Editable installation:UserWarning"
 # are handed out first, one at a time
 PYTEST_PARALLEL := -n 2 --dist load --maxschedchunk 1
 VALIDATION_DIR := runs/validation
+CUDA_SIM_LOG := runs/cuda-simulator.log
 
 # A Python >= 3.12: python3.13/python3.12 on PATH (only if it really runs; pyenv shims may not),
 # else the newest $(pyenv root)/versions/3.1[2-9]*.
@@ -49,9 +50,18 @@ test: $(STAMP)
 	@# every numba kernel compiled once, in two processes, before the test processes start (they
 	@# would each compile the same kernels from a cold cache at the same time)
 	$(PY) -m pipelines warmup
-	$(PY) -m pytest -q $(PYTEST_PARALLEL) --durations=15
-	@# CUDA kernels against the CPU backend, in their own process under the numba-cuda simulator
-	NUMBA_ENABLE_CUDASIM=1 $(PY) -m pytest -q $(PYTEST_PARALLEL) -m cuda tests/unit/gpu
+	@mkdir -p runs
+	@# The CUDA kernels against the CPU backend run in their own process under the numba-cuda
+	@# simulator, beside the two main test processes: the main suite's last long tests leave a
+	@# core idle, and the simulator's thread switching fills it. Its report follows the main one.
+	@echo "$(PY) -m pytest -q $(PYTEST_PARALLEL) --durations=15  (and, beside it, the CUDA simulator: $(CUDA_SIM_LOG))"
+	@NUMBA_ENABLE_CUDASIM=1 $(PY) -m pytest -q -p no:cacheprovider -m cuda tests/unit/gpu \
+	  --durations=5 >$(CUDA_SIM_LOG) 2>&1 & sim=$$!; \
+	$(PY) -m pytest -q $(PYTEST_PARALLEL) --durations=15; main=$$?; \
+	wait $$sim; sim_status=$$?; \
+	echo "--- CUDA simulator: NUMBA_ENABLE_CUDASIM=1 pytest -m cuda tests/unit/gpu ---"; \
+	cat $(CUDA_SIM_LOG); \
+	if [ $$main -ne 0 ] || [ $$sim_status -ne 0 ]; then exit 1; fi
 
 # every validation case at its acceptance resolution, the slow runs included (an hour or more on
 # 2 cores); the report is written whether or not a case fails, and make exits with pytest's status
