@@ -28,7 +28,16 @@ class SphConfig:
         "time-step floor [s]: a step below it aborts the run (exit 3); 0 = initial step / 1e3",
         ge=0))
     shepard_interval: int = field(default=20, metadata=meta("steps between Shepard filters", ge=0))
-    delta_sph: float = field(default=0.0, metadata=meta("delta-SPH coefficient (0 = off)", ge=0))
+    delta_sph: float = field(default=0.0, metadata=meta(
+        "density-diffusion coefficient delta [-] (0 = off; 0.1 is usual)", ge=0))
+    density_diffusion: str = field(default="molteni", metadata=meta(
+        "form of the density diffusion: molteni (Molteni & Colagrossi 2009), fourtakas "
+        "(hydrostatic-consistent, Fourtakas et al. 2019) or none", choices=("none", "molteni",
+                                                                            "fourtakas")))
+    particle_shifting: bool = field(default=False, metadata=meta(
+        "shift particles every step (delta-plus-SPH, Sun et al. 2017; free surface tangential)"))
+    shifting_coefficient: float = field(default=4.0, metadata=meta(
+        "A of the shift coefficient A h U_max dt [-] (4 = Sun et al. 2017)", gt=0))
     artificial_viscosity: float = field(
         default=0.0, metadata=meta("Monaghan alpha (0 = off, as in the source method)", ge=0)
     )

@@ -100,7 +100,9 @@ def pair_acceleration(
     """
     pf = pressure_pair_factor(p_a, rho_a, p_b, rho_b)
     if alpha_av != 0.0:
-        pf += monaghan_viscous_factor(vx * rx + vy * ry + vz * rz, alpha_av, c0, h, rho_a, rho_b, r2)
+        pf += monaghan_viscous_factor(
+            vx * rx + vy * ry + vz * rz, alpha_av, c0, h, rho_a, rho_b, r2
+        )
     fp = m_b * pf * fw
     fv = m_b * morris_viscous_factor(mu, mu, rho_a, rho_b, r2, h) * fw * r2
     return -fp * rx + fv * wx, -fp * ry + fv * wy, -fp * rz + fv * wz
@@ -112,6 +114,110 @@ def delta_sph_factor(rho_a: float, rho_b: float, r2: float, h: float) -> float:
     The density rate of a gains delta h c0 sum_b V_b * factor * (r_ab . grad_a W_ab).
     """
     return 2.0 * (rho_a - rho_b) / (r2 + 0.01 * h * h)
+
+
+def fourtakas_diffusion_factor(
+    rho_a: float, rho_b: float, p_b: float, g_dot_r: float, rho0: float, b_tait: float,
+    r2: float, h: float,
+) -> float:
+    """Hydrostatic-consistent density diffusion 2 (rho_a - rho_a^H) / (r^2 + 0.01 h^2).
+
+    The Molteni-Colagrossi term diffuses the whole density difference rho_a - rho_b, which under
+    gravity includes the hydrostatic part: near a floor or a free surface it then drives a spurious
+    flux that lifts particles and bends the pressure profile. Fourtakas et al. (2019) diffuse only
+    the dynamic density, the difference minus its hydrostatic part. Here the hydrostatic part is
+    evaluated through the Tait EOS around b's pressure: rho_a^H = T(p_b + rho0 g . r_ab), the
+    density a would have in hydrostatic equilibrium with b (T = ``tait_density``). It vanishes to
+    round-off on the discrete hydrostatic start of this code (rho = T(rho0 g d)); Fourtakas et al.
+    linearise it around p = 0 (their rho_ab^H = rho0 [(1 + rho0 g z_ab / B)^(1/7) - 1]), which
+    differs by O((p/B)^2) and leaves a residual of order 1e-2 of the hydrostatic difference at
+    p/B ~ 1e-2.
+
+    The density rate of a gains delta h c0 sum_b V_b * factor * (r_ab . grad_a W_ab).
+
+    Args:
+        rho_a, rho_b: densities [kg/m^3]; p_b: pressure of b [Pa] (Tait of rho_b).
+        g_dot_r: gravity . r_ab [m^2/s^2] (negative when a is above b).
+        rho0: reference density [kg/m^3]; b_tait: Tait stiffness B [Pa].
+        r2: |r_ab|^2 [m^2]; h: smoothing length [m].
+
+    References:
+        Fourtakas et al. (2019), doi:10.1016/j.compfluid.2019.06.009.
+    """
+    rho_hydro = tait_density(p_b + rho0 * g_dot_r, rho0, b_tait)
+    return 2.0 * (rho_a - rho_hydro) / (r2 + 0.01 * h * h)
+
+
+#: Sun et al. (2017) anti-clustering term of the shifting law: 1 + R (W_ab / W(dx))^n.
+SHIFT_TENSILE_R = 0.2
+SHIFT_TENSILE_N = 4
+#: Free-surface treatment: a particle whose kernel-gradient divergence of position
+#: div r = -sum_b V_b r_ab . grad_a W_ab (= dim in the bulk) is below this fraction of dim has a
+#: truncated kernel (the free surface or the layers within about h of it) and shifts only along
+#: the surface. Lind et al. (2012) flag the surface itself at div r < 1.5 in 2-D (0.75 dim); 0.95
+#: also catches the layers beneath it, whose concentration gradient points at the surface too
+#: (Sun et al. 2017 treat that near-surface band tangentially for the same reason).
+SHIFT_SURFACE_DIV_FRACTION = 0.95
+#: Largest shift per step, in smoothing lengths (a safety cap; the law gives ~0.01 h).
+SHIFT_MAX_PER_STEP_H = 0.1
+
+
+def shifting_pair_weight(w: float, w_dx: float) -> float:
+    """Anti-clustering weight 1 + R (W_ab / W(dx))^n of the shifting sum (R = 0.2, n = 4).
+
+    Args:
+        w: kernel value W(|r_ab|) [1/m^dim]; w_dx: W at the particle spacing [1/m^dim].
+
+    References:
+        Sun et al. (2017), doi:10.1016/j.cma.2016.12.024, eq. (8) (after Monaghan 2000).
+    """
+    q = w / w_dx
+    q2 = q * q
+    return 1.0 + SHIFT_TENSILE_R * q2 * q2
+
+
+def shift_displacement(
+    sx: float, sy: float, sz: float, gx: float, gy: float, gz: float, div_r: float,
+    dim: float, coeff: float, max_shift: float,
+) -> tuple[float, float, float]:
+    """Particle shift dr = -coeff * S, tangential only where the kernel is cut by a free surface.
+
+    S = sum_b V_b [1 + R (W_ab/W(dx))^n] grad_a W_ab (Sun et al. 2017, eq. 8) is the
+    concentration gradient with the anti-clustering weight; coeff = A h U dt [m^2] (A = 4 is
+    Sun et al.'s CFL Ma (2h)^2 written per step). Where div r < 0.95 dim the normal
+    n = -G/|G| (G = sum_b V_b grad_a W_ab points into the fluid) is removed: dr <- dr - (dr.n) n
+    (Lind et al. 2012, eq. 17, applied to the surface band). The magnitude is capped at max_shift.
+    Masses are untouched, so the shift conserves mass exactly; a uniform lattice has S = 0.
+
+    Args:
+        sx, sy, sz: S [1/m]; gx, gy, gz: G [1/m]; div_r: div r [-]; dim: 2 or 3.
+        coeff: A h U dt [m^2]; max_shift: cap on |dr| [m].
+
+    Returns:
+        (dx, dy, dz) [m].
+
+    References:
+        Sun et al. (2017), doi:10.1016/j.cma.2016.12.024; Lind et al. (2012),
+        doi:10.1016/j.jcp.2011.10.027.
+    """
+    dx = -coeff * sx
+    dy = -coeff * sy
+    dz = -coeff * sz
+    if div_r < SHIFT_SURFACE_DIV_FRACTION * dim:
+        g2 = gx * gx + gy * gy + gz * gz
+        if g2 <= 0.0:
+            return 0.0, 0.0, 0.0  # an isolated particle: no surface direction, no shift
+        dn = (dx * gx + dy * gy + dz * gz) / g2
+        dx -= dn * gx
+        dy -= dn * gy
+        dz -= dn * gz
+    d2 = dx * dx + dy * dy + dz * dz
+    if d2 > max_shift * max_shift:
+        scale = max_shift / math.sqrt(d2)
+        dx *= scale
+        dy *= scale
+        dz *= scale
+    return dx, dy, dz
 
 
 def solid_contact_weight(r: float, spacing: float) -> float:

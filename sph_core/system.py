@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sph_core import kernel_math
+from sph_core import fluid_math, kernel_math
 from sph_core.kernel_math import SUPPORT_CELLS
 from sph_core.backends import cpu as backend
 from sph_core.errors import InputError
@@ -33,6 +33,8 @@ from sph_core.mirror import MirrorLink, MirrorPlanes
 #: backend names accepted by ``FluidSystem`` (``--backend``) and working precisions.
 BACKENDS = ("cpu", "cuda")
 PRECISIONS = ("float32", "float64")
+#: forms of the density diffusion (``SphParameters.density_diffusion``).
+DENSITY_DIFFUSION = ("none", "molteni", "fourtakas")
 
 
 def load_backend(name: str):
@@ -62,7 +64,14 @@ class SphParameters:
         viscous_dt_factor: factor on h^2 / nu.
         force_dt_factor: factor on sqrt(h / |a|max).
         shepard_interval: steps between Shepard density re-initialisations (0 = off).
-        delta_sph: delta-SPH diffusion coefficient delta (0 = off; 0.1 is usual).
+        delta_sph: density-diffusion coefficient delta (0 = off; 0.1 is usual).
+        density_diffusion: form of the density diffusion: "molteni" (Molteni & Colagrossi 2009,
+            the whole density difference), "fourtakas" (hydrostatic-consistent, after Fourtakas
+            et al. 2019: the difference minus its hydrostatic part) or "none".
+        particle_shifting: if True, particles are shifted every step by the delta-plus-SPH law of
+            Sun et al. (2017) with the free-surface band shifted tangentially only
+            (``fluid_math.shift_displacement``).
+        shifting_coefficient: A of the shift coefficient A h U_max dt [-] (4 = Sun et al.).
         artificial_viscosity: Monaghan alpha (0 = off, the default of the source method).
         wall_no_slip: if True, the viscous term sees each solid particle moving at 2 v_s - v~_s,
             v~_s the fluid velocity smoothed onto it (Adami et al. 2012, eq. 22-23), so the wall
@@ -87,6 +96,9 @@ class SphParameters:
     force_dt_factor: float = 0.25
     shepard_interval: int = 20
     delta_sph: float = 0.0
+    density_diffusion: str = "molteni"
+    particle_shifting: bool = False
+    shifting_coefficient: float = 4.0
     artificial_viscosity: float = 0.0
     wall_no_slip: bool = True
     domain_lower: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -117,6 +129,10 @@ class SphParameters:
             (0 < self.cfl <= 1, f"sph.cfl: expected in (0, 1], got {self.cfl}"),
             (self.shepard_interval >= 0, "sph.shepard_interval: expected >= 0"),
             (self.delta_sph >= 0, "sph.delta_sph: expected >= 0"),
+            (self.density_diffusion in DENSITY_DIFFUSION,
+             f"sph.density_diffusion: expected one of {', '.join(DENSITY_DIFFUSION)}, "
+             f"got {self.density_diffusion!r}"),
+            (self.shifting_coefficient > 0, "sph.shifting_coefficient: expected > 0"),
         ]
         for ok, msg in checks:
             if not ok:
@@ -416,6 +432,8 @@ class FluidSystem:
         self.last_dt = 0.0
         self.timer = PhaseTimer()
         self.drho_dt = k.zeros(fluid.count, dt)
+        self.shift = k.zeros((3, fluid.count), dt)  # particle shifting [m] (if enabled)
+        self._vmax = 0.0  # largest fluid speed at the start of the step [m/s] (stable_dt)
         self.correction_share = k.to_device(np.ones(fluid.count), dt)
         self._solids_sorted = False
         self.track_solid_forces = track_solid_forces
@@ -481,10 +499,32 @@ class FluidSystem:
         p = self.params
         f, s = self.fluid, self.solids
         self._ensure_buffers()
+        delta = 0.0 if p.density_diffusion == "none" else p.delta_sph
         self.kernels.compute_density_rate(
-            f.position, f.velocity, f.density, f.mass, f.tag, self.fluid_cells.cell_start,
+            f.position, f.velocity, f.density, f.pressure, f.mass, f.tag,
+            self.fluid_cells.cell_start,
             s.position, s.velocity, s.density, s.volume, self.solid_cells.cell_start,
-            *self.grid_args, p.h, self.norm, p.delta_sph * p.h * p.sound_speed, self.drho_dt,
+            *self.grid_args, p.h, self.norm, delta * p.h * p.sound_speed,
+            int(p.density_diffusion == "fourtakas"), p.rho0, p.b_tait, self.gravity, self.drho_dt,
+        )
+
+    def compute_shifting(self, dt: float) -> None:
+        """Particle-shifting displacement of every fluid particle into ``self.shift`` (3, nf) [m].
+
+        Coefficient A h U dt with U the largest fluid speed at the start of the step (Sun et al.
+        2017 write it CFL Ma (2h)^2 = 4 h U dt); positions at the start of the step (the cell
+        list is that of the step), applied after the drift.
+        """
+        p = self.params
+        f, s = self.fluid, self.solids
+        if self.shift.shape[1] != f.count:
+            self.shift = self.kernels.zeros((3, f.count), self.dtype)
+        w_dx = kernel_math.wendland_c2(p.spacing, p.h, self.norm)
+        self.kernels.compute_shifting(
+            f.position, f.density, f.mass, f.tag, self.fluid_cells.cell_start,
+            s.position, s.volume, self.solid_cells.cell_start, *self.grid_args, p.h, self.norm,
+            w_dx, float(p.dim), p.shifting_coefficient * p.h * self._vmax * dt,
+            fluid_math.SHIFT_MAX_PER_STEP_H * p.h, self.shift,
         )
 
     def shepard_filter(self) -> None:
@@ -505,6 +545,7 @@ class FluidSystem:
         """Adaptive step: min of CFL, viscous and force limits (DESIGN.md section 2)."""
         p = self.params
         vmax, amax = self.kernels.max_speed_and_accel(self.fluid.velocity, self.fluid.acceleration)
+        self._vmax = vmax
         h = p.h
         dt = p.cfl * h / (p.sound_speed + vmax)
         nu = p.viscosity / p.rho0
@@ -586,10 +627,15 @@ class FluidSystem:
         if v_pred is not None:
             self._add_correction_forces(v_pred, dt)
         self.compute_density_rate()
+        if p.particle_shifting:
+            t.start("shifting")
+            self.compute_shifting(dt)
         t.start("integration")
         lower, _, _, periodic, box_len = self.grid_args
         self.kernels.drift(f.position, f.velocity, f.density, self.drho_dt, dt, lower, box_len,
                            periodic)
+        if p.particle_shifting:
+            self.kernels.apply_shift(f.position, self.shift, lower, box_len, periodic)
         self._end_mirror()
         t.stop()
         self.time += dt

@@ -31,6 +31,10 @@ morris_viscous_factor = _jit_inline(fluid_math.morris_viscous_factor)
 delta_sph_factor = _jit_inline(fluid_math.delta_sph_factor)
 monaghan_viscous_factor = _jit_inline(fluid_math.monaghan_viscous_factor)
 solid_contact_weight = _jit_inline(fluid_math.solid_contact_weight)
+fourtakas_diffusion_factor = compile_composite(fluid_math.fourtakas_diffusion_factor, _jit_inline,
+                                               {"tait_density": tait_density})
+shifting_pair_weight = _jit_inline(fluid_math.shifting_pair_weight)
+shift_displacement = _jit_inline(fluid_math.shift_displacement)
 pair_acceleration = compile_composite(fluid_math.pair_acceleration, _jit_inline, {
     "pressure_pair_factor": pressure_pair_factor,
     "monaghan_viscous_factor": monaghan_viscous_factor,
@@ -365,34 +369,42 @@ def compute_acceleration(
 
 @njit(parallel=True, cache=True)
 def compute_density_rate(
-    f_pos, f_vel, f_rho, f_mass, f_tag, f_cell_start,
+    f_pos, f_vel, f_rho, f_p, f_mass, f_tag, f_cell_start,
     s_pos, s_vel, s_rho, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len,
-    h, norm, delta_coeff, drho_dt,
+    h, norm, delta_coeff, hydrostatic, rho0, b_tait, gravity, drho_dt,
 ):
     """Continuity rate of every fluid particle, from the corrected velocities v^(n+1).
 
     drho_a/dt = sum_b m_b v_ab . grad_a W_ab  (fluid and solid neighbours; solids move with v_s)
-                + delta h c0 sum_b V_b 2 (rho_a - rho_b) r_ab . grad_a W_ab / (r^2 + 0.01 h^2)
+                + delta h c0 sum_b V_b psi_ab r_ab . grad_a W_ab / (r^2 + 0.01 h^2)
+    with psi_ab = 2 (rho_a - rho_b) (Molteni & Colagrossi 2009) or, with ``hydrostatic``,
+    2 (rho_a - T(p_b + rho0 g . r_ab)) (the hydrostatic-consistent form after Fourtakas et al.
+    2019, ``fluid_math.fourtakas_diffusion_factor``); fluid-fluid pairs only.
     Evaluating it after the velocity update makes the (velocity, density) pair a symplectic-Euler
     step; the forward-Euler pair is unconditionally unstable for the acoustic waves of WCSPH.
 
     Args:
         f_pos, f_vel: (3, nf) fluid positions [m], velocities [m/s].
-        f_rho, f_mass: (nf,) density [kg/m^3], mass [kg].
+        f_rho, f_p, f_mass: (nf,) density [kg/m^3], pressure [Pa] (Tait of f_rho), mass [kg].
         f_tag: (nf,) fluid tags; a slot with tag != 0 (a mirror ghost) is skipped.
         s_pos, s_vel, s_rho, s_volume: solid positions, velocities, densities, volumes.
-        delta_coeff: delta * h * c0 [m^2/s], 0 disables delta-SPH (fluid-fluid pairs only).
+        delta_coeff: delta * h * c0 [m^2/s], 0 disables density diffusion.
+        hydrostatic: 1 for the hydrostatic-consistent form, 0 for Molteni-Colagrossi.
+        rho0, b_tait: reference density [kg/m^3] and Tait stiffness [Pa].
+        gravity: (3,) [m/s^2].
         drho_dt: (nf,) output [kg/(m^3 s)].
 
     References:
-        Molteni & Colagrossi (2009), doi:10.1016/j.cpc.2008.12.004.
+        Molteni & Colagrossi (2009), doi:10.1016/j.cpc.2008.12.004; Fourtakas et al. (2019),
+        doi:10.1016/j.compfluid.2019.06.009.
     """
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
     # loop-invariant grid flags as locals, so the candidate loop does not reload them
     per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
     len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
+    gx, gy, gz = gravity[0], gravity[1], gravity[2]
     for a in prange(f_pos.shape[1]):
         if f_tag[a] != 0:
             continue  # a mirror ghost: sph_core.mirror copies its state from its partner
@@ -430,10 +442,14 @@ def compute_density_rate(
                             + (vza - f_vel[2, b]) * rz
                         )
                         if delta_coeff != 0.0:
-                            drho += (
-                                delta_coeff * (m_b / f_rho[b])
-                                * delta_sph_factor(rho_a, f_rho[b], r2, h) * fw * r2
-                            )
+                            if hydrostatic != 0:
+                                psi = fourtakas_diffusion_factor(
+                                    rho_a, f_rho[b], f_p[b], gx * rx + gy * ry + gz * rz, rho0,
+                                    b_tait, r2, h,
+                                )
+                            else:
+                                psi = delta_sph_factor(rho_a, f_rho[b], r2, h)
+                            drho += delta_coeff * (m_b / f_rho[b]) * psi * fw * r2
                     p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
                     for kk in range(p1 - p0 + q1 - q0):
                         s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
@@ -541,6 +557,122 @@ def drift(pos, vel, rho, drho_dt, dt, grid_lo, box_len, periodic):
         rho[i] += drho_dt[i] * dt
         for k in range(3):
             x = pos[k, i] + vel[k, i] * dt
+            if periodic[k]:
+                if x < grid_lo[k]:
+                    x += box_len[k]
+                elif x >= grid_lo[k] + box_len[k]:
+                    x -= box_len[k]
+            pos[k, i] = x
+
+
+@njit(parallel=True, cache=True)
+def compute_shifting(
+    f_pos, f_rho, f_mass, f_tag, f_cell_start, s_pos, s_volume, s_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, w_dx, dim, coeff, max_shift,
+    shift,
+):
+    """Particle-shifting displacement of every fluid particle (delta-plus-SPH, Sun et al. 2017).
+
+    shift_a = -coeff sum_b V_b [1 + R (W_ab/W(dx))^n] grad_a W_ab over fluid and solid
+    neighbours (solids fill the space behind a wall, so a wall is not a free surface), tangential
+    only where div r_a = -sum_b V_b r_ab . grad_a W_ab is below 0.95 dim (a kernel cut by the free
+    surface; ``fluid_math.shift_displacement``).
+
+    Args:
+        f_pos, f_rho, f_mass: fluid positions (3, nf) [m], densities [kg/m^3], masses [kg].
+        f_tag: (nf,) fluid tags; a mirror ghost (tag != 0) gets shift 0.
+        s_pos, s_volume: solid positions (3, ns) [m], volumes (ns,) [m^3].
+        w_dx: kernel value at the particle spacing [1/m^dim]; dim: 2 or 3.
+        coeff: A h U dt [m^2]; max_shift: cap per particle [m].
+        shift: (3, nf) output [m].
+
+    References:
+        Sun et al. (2017), doi:10.1016/j.cma.2016.12.024; Lind et al. (2012),
+        doi:10.1016/j.jcp.2011.10.027.
+    """
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    # loop-invariant grid flags as locals, so the candidate loop does not reload them
+    per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
+    len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
+    for a in prange(f_pos.shape[1]):
+        if f_tag[a] != 0:
+            shift[0, a] = 0.0  # a mirror ghost: sph_core.mirror copies its state from its partner
+            shift[1, a] = 0.0
+            shift[2, a] = 0.0
+            continue
+        xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
+        cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
+        cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
+        cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        gx = 0.0
+        gy = 0.0
+        gz = 0.0
+        div_r = 0.0
+        for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
+            kz = neighbour_cell(cz, dz, nz, per_z)
+            if kz < 0 or (nz == 1 and dz != 0):
+                continue
+            for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
+                ky = neighbour_cell(cy, dy, ny, per_y)
+                if ky < 0:
+                    continue
+                row = (kz * ny + ky) * nx
+                x0, x1, x2, x3 = x_cell_runs(cx, nx, per_x)
+                if x1 > x0:  # always true; keeps the loop bodies at one depth
+                    p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
+                    for kk in range(p1 - p0 + q1 - q0):
+                        b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
+                        rx = min_image(xa - f_pos[0, b], len_x, per_x)
+                        ry = min_image(ya - f_pos[1, b], len_y, per_y)
+                        rz = min_image(za - f_pos[2, b], len_z, per_z)
+                        r2 = rx * rx + ry * ry + rz * rz
+                        if r2 >= support2 or b == a:
+                            continue
+                        r = np.sqrt(r2)
+                        vfw = f_mass[b] / f_rho[b] * kernel_dw_dr_over_r(r, h, norm)
+                        vfs = vfw * shifting_pair_weight(kernel_w(r, h, norm), w_dx)
+                        sx += vfs * rx
+                        sy += vfs * ry
+                        sz += vfs * rz
+                        gx += vfw * rx
+                        gy += vfw * ry
+                        gz += vfw * rz
+                        div_r -= vfw * r2
+                    p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
+                    for kk in range(p1 - p0 + q1 - q0):
+                        s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
+                        rx = min_image(xa - s_pos[0, s], len_x, per_x)
+                        ry = min_image(ya - s_pos[1, s], len_y, per_y)
+                        rz = min_image(za - s_pos[2, s], len_z, per_z)
+                        r2 = rx * rx + ry * ry + rz * rz
+                        if r2 >= support2:
+                            continue
+                        r = np.sqrt(r2)
+                        vfw = s_volume[s] * kernel_dw_dr_over_r(r, h, norm)
+                        vfs = vfw * shifting_pair_weight(kernel_w(r, h, norm), w_dx)
+                        sx += vfs * rx
+                        sy += vfs * ry
+                        sz += vfs * rz
+                        gx += vfw * rx
+                        gy += vfw * ry
+                        gz += vfw * rz
+                        div_r -= vfw * r2
+        dxa, dya, dza = shift_displacement(sx, sy, sz, gx, gy, gz, div_r, dim, coeff, max_shift)
+        shift[0, a] = dxa
+        shift[1, a] = dya
+        shift[2, a] = dza
+
+
+@njit(parallel=True, cache=True)
+def apply_shift(pos, shift, grid_lo, box_len, periodic):
+    """x += shift for (3, n) arrays, then wrap periodic axes into [lo, lo + L)."""
+    for i in prange(pos.shape[1]):
+        for k in range(3):
+            x = pos[k, i] + shift[k, i]
             if periodic[k]:
                 if x < grid_lo[k]:
                     x += box_len[k]

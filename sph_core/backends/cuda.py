@@ -59,6 +59,10 @@ morris_viscous_factor = _device(fluid_math.morris_viscous_factor)
 delta_sph_factor = _device(fluid_math.delta_sph_factor)
 monaghan_viscous_factor = _device(fluid_math.monaghan_viscous_factor)
 solid_contact_weight = _device(fluid_math.solid_contact_weight)
+fourtakas_diffusion_factor = compile_composite(fluid_math.fourtakas_diffusion_factor, _device,
+                                               {"tait_density": tait_density})
+shifting_pair_weight = _device(fluid_math.shifting_pair_weight)
+shift_displacement = _device(fluid_math.shift_displacement)
 pair_acceleration = compile_composite(fluid_math.pair_acceleration, _device, {
     "pressure_pair_factor": pressure_pair_factor,
     "monaghan_viscous_factor": monaghan_viscous_factor,
@@ -569,10 +573,10 @@ def compute_acceleration(
 
 @cuda.jit
 def _density_rate_kernel(
-    f_pos, f_vel, f_rho, f_mass, f_tag, f_cell_start,
+    f_pos, f_vel, f_rho, f_p, f_mass, f_tag, f_cell_start,
     s_pos, s_vel, s_rho, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len,
-    h, norm, delta_coeff, drho_dt,
+    h, norm, delta_coeff, hydrostatic, rho0, b_tait, gravity, drho_dt,
 ):
     a = cuda.grid(1)
     if a >= f_pos.shape[1]:
@@ -615,10 +619,15 @@ def _density_rate_kernel(
                         + (vza - f_vel[2, b]) * rz
                     )
                     if delta_coeff != 0.0:
-                        drho += (
-                            delta_coeff * (m_b / f_rho[b])
-                            * delta_sph_factor(rho_a, f_rho[b], r2, h) * fw * r2
-                        )
+                        if hydrostatic != 0:
+                            psi = fourtakas_diffusion_factor(
+                                rho_a, f_rho[b], f_p[b],
+                                gravity[0] * rx + gravity[1] * ry + gravity[2] * rz, rho0,
+                                b_tait, r2, h,
+                            )
+                        else:
+                            psi = delta_sph_factor(rho_a, f_rho[b], r2, h)
+                        drho += delta_coeff * (m_b / f_rho[b]) * psi * fw * r2
                 for s in range(s_cell_start[c], s_cell_start[c + 1]):
                     rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
                     ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
@@ -636,36 +645,171 @@ def _density_rate_kernel(
 
 
 def compute_density_rate(
-    f_pos, f_vel, f_rho, f_mass, f_tag, f_cell_start,
+    f_pos, f_vel, f_rho, f_p, f_mass, f_tag, f_cell_start,
     s_pos, s_vel, s_rho, s_volume, s_cell_start,
     grid_lo, grid_inv_cell, grid_n, periodic, box_len,
-    h, norm, delta_coeff, drho_dt,
+    h, norm, delta_coeff, hydrostatic, rho0, b_tait, gravity, drho_dt,
 ) -> None:
     """Continuity rate of every fluid particle, from the corrected velocities v^(n+1).
 
     drho_a/dt = sum_b m_b v_ab . grad_a W_ab
-                + delta h c0 sum_b V_b 2 (rho_a - rho_b) r_ab . grad_a W_ab / (r^2 + 0.01 h^2)
+                + delta h c0 sum_b V_b psi_ab r_ab . grad_a W_ab / (r^2 + 0.01 h^2)
+    with psi_ab the Molteni-Colagrossi or (``hydrostatic`` = 1) the hydrostatic-consistent
+    factor (the CPU kernel's docstring).
 
     Args:
         f_pos, f_vel: (3, nf) fluid positions [m], velocities [m/s].
-        f_rho, f_mass: (nf,) density [kg/m^3], mass [kg].
+        f_rho, f_p, f_mass: (nf,) density [kg/m^3], pressure [Pa], mass [kg].
         s_pos, s_vel, s_rho, s_volume: solid positions, velocities, densities, volumes.
-        delta_coeff: delta * h * c0 [m^2/s], 0 disables delta-SPH.
+        delta_coeff: delta * h * c0 [m^2/s], 0 disables density diffusion.
+        hydrostatic: 1 for the hydrostatic-consistent form, 0 for Molteni-Colagrossi.
+        rho0, b_tait: reference density [kg/m^3], Tait stiffness [Pa]; gravity: (3,) [m/s^2].
         drho_dt: (nf,) output [kg/(m^3 s)].
 
     References:
-        Molteni & Colagrossi (2009), doi:10.1016/j.cpc.2008.12.004.
+        Molteni & Colagrossi (2009), doi:10.1016/j.cpc.2008.12.004; Fourtakas et al. (2019),
+        doi:10.1016/j.compfluid.2019.06.009.
     """
     n = f_pos.shape[1]
     if n == 0:
         return
     r = _real(f_pos)
     _density_rate_kernel[_blocks(n), THREADS_PER_BLOCK](
-        f_pos, f_vel, f_rho, f_mass, f_tag, f_cell_start,
+        f_pos, f_vel, f_rho, f_p, f_mass, f_tag, f_cell_start,
         s_pos, s_vel, s_rho, s_volume, s_cell_start,
         grid_lo, grid_inv_cell, grid_n, periodic, box_len,
-        r(h), r(norm), r(delta_coeff), drho_dt,
+        r(h), r(norm), r(delta_coeff), int(hydrostatic), r(rho0), r(b_tait), gravity, drho_dt,
     )
+
+
+@cuda.jit
+def _shifting_kernel(
+    f_pos, f_rho, f_mass, f_tag, f_cell_start, s_pos, s_volume, s_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, w_dx, dim, coeff, max_shift,
+    shift,
+):
+    a = cuda.grid(1)
+    if a >= f_pos.shape[1]:
+        return
+    if f_tag[a] != 0:
+        shift[0, a] = 0.0  # a mirror ghost (sph_core.mirror)
+        shift[1, a] = 0.0
+        shift[2, a] = 0.0
+        return
+    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
+    support2 = 4.0 * h * h
+    xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
+    cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
+    cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
+    cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    gx = 0.0
+    gy = 0.0
+    gz = 0.0
+    div_r = 0.0
+    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
+        kz = neighbour_cell(cz, dz, nz, periodic[2])
+        if kz < 0 or (nz == 1 and dz != 0):
+            continue
+        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
+            ky = neighbour_cell(cy, dy, ny, periodic[1])
+            if ky < 0:
+                continue
+            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
+                kx = neighbour_cell(cx, dx, nx, periodic[0])
+                if kx < 0:
+                    continue
+                c = (kz * ny + ky) * nx + kx
+                for b in range(f_cell_start[c], f_cell_start[c + 1]):
+                    rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
+                    ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
+                    rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
+                    r2 = rx * rx + ry * ry + rz * rz
+                    if r2 >= support2 or b == a:
+                        continue
+                    r = math.sqrt(r2)
+                    vfw = f_mass[b] / f_rho[b] * kernel_dw_dr_over_r(r, h, norm)
+                    vfs = vfw * shifting_pair_weight(kernel_w(r, h, norm), w_dx)
+                    sx += vfs * rx
+                    sy += vfs * ry
+                    sz += vfs * rz
+                    gx += vfw * rx
+                    gy += vfw * ry
+                    gz += vfw * rz
+                    div_r -= vfw * r2
+                for s in range(s_cell_start[c], s_cell_start[c + 1]):
+                    rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
+                    ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
+                    rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
+                    r2 = rx * rx + ry * ry + rz * rz
+                    if r2 >= support2:
+                        continue
+                    r = math.sqrt(r2)
+                    vfw = s_volume[s] * kernel_dw_dr_over_r(r, h, norm)
+                    vfs = vfw * shifting_pair_weight(kernel_w(r, h, norm), w_dx)
+                    sx += vfs * rx
+                    sy += vfs * ry
+                    sz += vfs * rz
+                    gx += vfw * rx
+                    gy += vfw * ry
+                    gz += vfw * rz
+                    div_r -= vfw * r2
+    dxa, dya, dza = shift_displacement(sx, sy, sz, gx, gy, gz, div_r, dim, coeff, max_shift)
+    shift[0, a] = dxa
+    shift[1, a] = dya
+    shift[2, a] = dza
+
+
+def compute_shifting(
+    f_pos, f_rho, f_mass, f_tag, f_cell_start, s_pos, s_volume, s_cell_start,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, w_dx, dim, coeff, max_shift,
+    shift,
+) -> None:
+    """Particle-shifting displacement of every fluid particle (the CPU kernel's docstring).
+
+    Args:
+        f_pos, f_rho, f_mass, f_tag: fluid positions (3, nf) [m], densities, masses, tags.
+        s_pos, s_volume: solid positions (3, ns) [m], volumes [m^3].
+        w_dx: W at the spacing; dim: 2 or 3; coeff: A h U dt [m^2]; max_shift: cap [m].
+        shift: (3, nf) output [m].
+
+    References:
+        Sun et al. (2017), doi:10.1016/j.cma.2016.12.024; Lind et al. (2012),
+        doi:10.1016/j.jcp.2011.10.027.
+    """
+    n = f_pos.shape[1]
+    if n == 0:
+        return
+    r = _real(f_pos)
+    _shifting_kernel[_blocks(n), THREADS_PER_BLOCK](
+        f_pos, f_rho, f_mass, f_tag, f_cell_start, s_pos, s_volume, s_cell_start,
+        grid_lo, grid_inv_cell, grid_n, periodic, box_len, r(h), r(norm), r(w_dx), r(dim),
+        r(coeff), r(max_shift), shift,
+    )
+
+
+@cuda.jit
+def _apply_shift_kernel(pos, shift, grid_lo, box_len, periodic):
+    i = cuda.grid(1)
+    if i >= pos.shape[1]:
+        return
+    for k in range(3):
+        x = pos[k, i] + shift[k, i]
+        if periodic[k]:
+            if x < grid_lo[k]:
+                x += box_len[k]
+            elif x >= grid_lo[k] + box_len[k]:
+                x -= box_len[k]
+        pos[k, i] = x
+
+
+def apply_shift(pos, shift, grid_lo, box_len, periodic) -> None:
+    """x += shift for (3, n) arrays, then wrap periodic axes into [lo, lo + L)."""
+    n = pos.shape[1]
+    if n:
+        _apply_shift_kernel[_blocks(n), THREADS_PER_BLOCK](pos, shift, grid_lo, box_len, periodic)
 
 
 @cuda.jit
