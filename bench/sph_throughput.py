@@ -1,10 +1,14 @@
 """SPH throughput: particle-steps per second (PSPS) of the whole step, at 1 and 2 threads.
 
 Usage: python bench/sph_throughput.py [--spacing 0.02] [--steps 200] [--memory-particles 1e6]
+       [--terms]
 
 Case: SPHERIC Test 2 (spheric-2) at the given spacing, started from the initial state (the first
 steps are representative: the column collapses under gravity). Prints particle and neighbour counts,
 kernel passes per step, PSPS and the time split (neighbour search / interactions / integration).
+With --terms it also runs the step with the optional terms of issue 16 - the hydrostatic-consistent
+density diffusion (in the continuity pass) and particle shifting (one more pass) - and prints
+their share of the step.
 With --memory-particles it also measures peak resident memory per particle of dam-break-3d at about
 that many particles, in a separate process.
 """
@@ -36,9 +40,18 @@ def neighbours_per_particle(system: FluidSystem) -> float:
     return float(counts.mean())
 
 
-def measure(spacing: float, steps: int, threads: int) -> dict:
+#: step variants of --terms: label, scenario overrides
+TERM_VARIANTS = (
+    ("base", []),
+    ("+diffusion", ["sph.density_diffusion=\"fourtakas\"", "sph.delta_sph=0.1"]),
+    ("+diffusion+shifting", ["sph.density_diffusion=\"fourtakas\"", "sph.delta_sph=0.1",
+                             "sph.particle_shifting=true"]),
+)
+
+
+def measure(spacing: float, steps: int, threads: int, overrides: tuple = ()) -> dict:
     numba.set_num_threads(threads)
-    scn = load_scenario("spheric-2", [f"sph.particle_spacing_m={spacing}"])
+    scn = load_scenario("spheric-2", [f"sph.particle_spacing_m={spacing}", *overrides])
     case = build_case(scn)
     system = case.system()
     for _ in range(3):  # compile / warm caches
@@ -91,6 +104,8 @@ def main() -> None:
     ap.add_argument("--spacing", type=float, default=0.02)
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--memory-particles", type=float, default=0.0)
+    ap.add_argument("--terms", action="store_true",
+                    help="also time the step with density diffusion and particle shifting")
     args = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, "
           f"{numba.config.NUMBA_NUM_THREADS} threads available, numba {numba.__version__}")
@@ -106,6 +121,15 @@ def main() -> None:
               f"PSPS = {r['psps']:.3e}  split {r['split_s']}")
     if len(results) == 2:
         print(f"speed-up 1 -> 2 threads: {results[1]['psps'] / results[0]['psps']:.2f}x")
+    if args.terms:
+        threads = min(2, numba.config.NUMBA_NUM_THREADS)
+        base = None
+        for label, overrides in TERM_VARIANTS:
+            r = measure(args.spacing, args.steps, threads, tuple(overrides))
+            per_step = r["wall_s"] / r["steps"]
+            base = per_step if base is None else base
+            print(f"{label:>20} threads={threads}: {1e3 * per_step:.2f} ms/step "
+                  f"({100 * (per_step / base - 1):+.1f} % of the base step)  split {r['split_s']}")
     if args.memory_particles:
         out = subprocess.run([sys.executable, "-c", MEMORY_SCRIPT, str(args.memory_particles)],
                              capture_output=True, text=True, check=True)

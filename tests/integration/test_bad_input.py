@@ -167,6 +167,12 @@ MORE_CASES = [
      "key 'coupling.restitution': expected a value <= 1"),
     ("house-drift", "impact.min_peak_force_n=-1",
      "key 'impact.min_peak_force_n': expected a value >= 0"),
+    ("hydrostatic-2d", 'sph.density_diffusion="antuono"',
+     "key 'sph.density_diffusion': expected one of none, molteni, fourtakas"),
+    ("hydrostatic-2d", "sph.shifting_coefficient=0",
+     "key 'sph.shifting_coefficient': expected a value > 0"),
+    ("hydrostatic-2d", "sph.particle_shifting=1",
+     "key 'sph.particle_shifting': expected true or false"),
 ]
 
 
