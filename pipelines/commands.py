@@ -34,6 +34,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--backend", default="cpu", choices=("cpu", "cuda"))
     p.add_argument("--precision", default="float64", choices=("float32", "float64"))
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-pictures", dest="pictures", action="store_false",
+                   help="no plots/*.png and report.html at the end (scripted runs, studies); "
+                        "'tsunami report DIR' draws them later")
     p.add_argument("--max-particles", type=int,
                    help="refuse a scenario estimated above this many particles (default: half "
                         "the machine's memory at 1 KiB per particle)")
@@ -108,7 +111,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     runner = Runner(scn, out, source=source, threads=args.threads, max_steps=args.max_steps,
                     quiet=args.quiet, restart=args.restart, backend=args.backend,
-                    precision=args.precision, max_particles=args.max_particles)
+                    precision=args.precision, max_particles=args.max_particles,
+                    pictures=args.pictures)
     result = runner.run()
     plots = sorted((Path(out) / "plots").glob("*.png"))  # the runner drew them (with report.html)
     print(f"{scn.name}: {result.status} at t = {result.sim_time_s:.4g} s after {result.steps} steps"
@@ -117,6 +121,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"  ParaView: {out}/particles.xdmf")
     for p in plots:
         print(f"  plot    : {p}")
+    if not args.pictures:
+        print(f"  plots   : not drawn (--no-pictures); 'tsunami report {out}' draws them")
     damage = Path(out) / "damage.json"
     if damage.is_file():  # damage cases (pipelines.damage)
         import json

@@ -34,6 +34,12 @@ def run(args: argparse.Namespace) -> int:
     if not any((directory / n).is_file() for n in JSON_FILES + CSV_FILES):
         raise ScenarioError(f"{directory}: no {', '.join(JSON_FILES + CSV_FILES)}; expected a run, "
                             "fem-check or study directory")
+    scn = _run_scenario(directory)
+    if scn is not None:  # a run directory: its plots, as a run draws them (also after --no-pictures)
+        from pipelines.plots import write_particle_views, write_plots
+
+        write_plots(scn, directory)
+        write_particle_views(scn, directory)
     times = getattr(args, "times", None)
     if times:
         _particle_views_at(directory, times)
@@ -41,20 +47,28 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_scenario(directory: Path):
+    """The resolved scenario of a run directory (run.json and particles.h5), else None."""
+    from pipelines.config import from_dict
+    from pipelines.scenario import Scenario
+
+    run = _read_json(directory / "run.json") or {}
+    if not isinstance(run.get("scenario"), dict) or not (directory / "particles.h5").is_file():
+        return None
+    return from_dict(Scenario, run["scenario"], str(directory / "run.json"))
+
+
 def _particle_views_at(directory: Path, times: str) -> None:
     """Particle views at the given times of a run, its scenario read back from run.json."""
-    from pipelines.config import from_dict
     from pipelines.errors import ScenarioError
     from pipelines.plots import write_particle_views
-    from pipelines.scenario import Scenario
 
     try:
         at = [float(t) for t in times.split(",")]
     except ValueError:
         raise ScenarioError(f"--times {times!r}: expected times in seconds, e.g. 0.5,1.0") from None
-    run = _read_json(directory / "run.json") or {}
-    if not isinstance(run.get("scenario"), dict) or not (directory / "particles.h5").is_file():
+    scn = _run_scenario(directory)
+    if scn is None:
         raise ScenarioError(f"--times: {directory} is not a run directory with run.json and "
                             "particles.h5")
-    write_particle_views(from_dict(Scenario, run["scenario"], str(directory / "run.json")),
-                         directory, at)
+    write_particle_views(scn, directory, at)

@@ -86,6 +86,7 @@ class Runner:
         backend: str = "cpu",
         precision: str = "float64",
         max_particles: int | None = None,
+        pictures: bool = True,
     ) -> None:
         """Build the systems of ``scenario`` (or check the restart request) for ``out_dir``.
 
@@ -109,6 +110,9 @@ class Runner:
         self.quiet = quiet
         self.restart = restart
         self.snapshots = snapshots
+        # the PNGs and report.html at the end (about 2 CPU-s); ``tsunami report DIR`` draws them
+        # later from the run's files
+        self.pictures = pictures
         coupled = is_coupled(scenario)  # bodies: coupled SPH-DEM step (pipelines.coupled_case)
         self.case: Case = (build_coupled_case if coupled else build_case)(scenario, source)
         self.system: FluidSystem = self.case.system(backend=backend, precision=precision)
@@ -287,11 +291,12 @@ class Runner:
             steps = sysm.step_count - start_steps
             info = self._run_info(status, steps, wall, message)
             atomic_write_json(self.out_dir / "run.json", info)
-        from pipelines import plots, report  # noqa: PLC0415 (issue 20: report.html with the plots)
+        if self.pictures:
+            from pipelines import plots, report  # noqa: PLC0415 (issue 20: report.html, plots)
 
-        plots.write_plots(scn, self.out_dir)
-        plots.write_particle_views(scn, self.out_dir)
-        report.write_report(self.out_dir)
+            plots.write_plots(scn, self.out_dir)
+            plots.write_particle_views(scn, self.out_dir)
+            report.write_report(self.out_dir)
         return RunResult(self.out_dir, status, steps, sysm.time, wall,
                          info["particle_steps_per_second"], message)
 

@@ -23,7 +23,7 @@ C30 = ["--set", "structure.tensile_strength_pa=2.9e6", "--set",
 
 def _start(out, *extra):
     args = [sys.executable, "-m", "pipelines", "run", "breakwater-fracture", "--out", str(out),
-            "--quiet", "--threads", "1", "--t-end", "1.0", *extra]
+            "--quiet", "--no-pictures", "--threads", "1", "--t-end", "1.0", *extra]
     return subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
 

@@ -4,7 +4,8 @@ import numpy as np
 
 from pipelines.output import ProbeLog, load_checkpoint
 
-ARGS = ["--set", "sph.particle_spacing_m=0.0146", "--t-end", "0.05", "--threads", "1", "--quiet"]
+ARGS = ["--set", "sph.particle_spacing_m=0.0146", "--t-end", "0.05", "--threads", "1", "--quiet",
+        "--no-pictures"]
 
 
 def test_restart_is_bitwise(cli, tmp_path):

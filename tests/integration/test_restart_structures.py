@@ -29,7 +29,7 @@ import numpy as np
 from pipelines.output import load_checkpoint, save_checkpoint
 
 ROOT = Path(__file__).resolve().parents[2]
-ONE = ["--threads", "1", "--quiet"]
+ONE = ["--threads", "1", "--quiet", "--no-pictures"]
 FRACTURE = ["--set", "structure.tensile_strength_pa=100.0", "--set", "fem.check_interval_steps=4",
             "--set", "fem.fragment_interval_steps=3", "--set", "time.probe_interval_s=0.001", *ONE]
 OVERTURN = ["--t-end", "0.015", "--set", "time.checkpoint_interval_s=0.004",

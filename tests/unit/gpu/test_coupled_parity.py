@@ -53,6 +53,7 @@ amplitude_m_s = [0.02, 0.01]
 period_s = 0.05
 [coupling]
 tank_planes = true
+youngs_modulus_pa = 3.0e7  # two DEM sub-steps per fluid step (1e8: three; each costs seconds here)
 [sph]
 particle_spacing_m = 0.02
 expected_max_speed_m_s = 1.0

@@ -23,7 +23,7 @@ T_END = "1.2"                 # the bore reaches the caisson at t ~ 0.83 s, peak
 
 def _start(out: Path, density: float) -> subprocess.Popen:
     args = [sys.executable, "-m", "pipelines", "run", "breakwater-overturn", "--out", str(out),
-            "--quiet", "--threads", "1", "--t-end", T_END,
+            "--quiet", "--no-pictures", "--threads", "1", "--t-end", T_END,
             "--set", f"body.caisson.density_kg_m3={density}",
             "--set", "time.probe_interval_s=0.005", "--set", "time.output_interval_s=1.0"]
     return subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,

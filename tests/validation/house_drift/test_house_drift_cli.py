@@ -84,7 +84,7 @@ def _impact_run(tmp_path):
     out = tmp_path / "house_drift_impact"
     proc = subprocess.run(
         [sys.executable, "-m", "pipelines", "run", "house-drift", "--out", str(out), "--t-end",
-         str(IMPACT_T_END), "--threads", "1"], cwd=ROOT, capture_output=True, text=True,
+         str(IMPACT_T_END), "--threads", "1", "--no-pictures"], cwd=ROOT, capture_output=True, text=True,
         timeout=900, check=False)
     assert proc.returncode == 0, proc.stderr
     print(proc.stdout)
