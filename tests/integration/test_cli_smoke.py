@@ -17,6 +17,8 @@ COARSE = {
     "spheric-2": "0.05",
     "cylinder-drag-2d": "2.0e-3",
     "sphere-drag-3d": "2.5e-3",
+    # the GPU-scale chain (about 1e6 particles at its 0.032 m) at seawall-collapse's spacing
+    "seawall-collapse-gpu": "0.2",
 }
 
 
