@@ -36,11 +36,17 @@ $(PY):
 	echo "Creating $(VENV) from $$py"; $$py -m venv $(VENV)
 
 $(STAMP): $(PY) pyproject.toml
-	@echo "Installing tsunami-damage and its dependencies into $(VENV) (about a minute)"
-	@$(PIP_ENV) $(PY) -m pip install --quiet --disable-pip-version-check --upgrade pip
-	@# --no-compile: no byte-compiling of every installed module (tens of seconds); Python
-	@# compiles the few it imports on first use
-	@$(PIP_ENV) $(PY) -m pip install --quiet --disable-pip-version-check --no-compile -e '.[test,gpu]'
+	@echo "Installing tsunami-damage and its dependencies into $(VENV) (under a minute)"
+	@# uv (an installer from PyPI, put into the venv by pip) installs the same pinned set as pip
+	@# in about a third of the time (parallel downloads and unpacking, no byte-compiling); if uv
+	@# cannot be had or fails, pip does the install. Either way Python compiles the modules it
+	@# imports on first use (--no-compile: not every installed module, tens of seconds).
+	@if $(PY) -m pip install --quiet --disable-pip-version-check uv==0.13.15 >/dev/null 2>&1 \
+	    && $(VENV)/bin/uv pip install --quiet --python $(PY) -e '.[test,gpu]'; then :; else \
+	  echo "uv unavailable or failed: installing with pip"; \
+	  $(PIP_ENV) $(PY) -m pip install --quiet --disable-pip-version-check --upgrade pip && \
+	  $(PIP_ENV) $(PY) -m pip install --quiet --disable-pip-version-check --no-compile -e '.[test,gpu]'; \
+	fi
 	@touch $(STAMP)
 
 run: $(STAMP)

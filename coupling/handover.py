@@ -81,7 +81,9 @@ class HandoverMaterial:
 
     Attributes:
         density: rho [kg/m^3]; youngs_modulus: E [Pa]; poisson_ratio: nu [-];
-        tensile_strength: f_t [Pa]; compressive_strength: f_c [Pa].
+        tensile_strength: f_t [Pa]; compressive_strength: f_c [Pa];
+        fracture_energy: G_f of the QDEM quadruples [J/m^2] (0: brittle; the FEM check is
+            elastic and does not use it).
     """
 
     density: float
@@ -89,6 +91,7 @@ class HandoverMaterial:
     poisson_ratio: float
     tensile_strength: float
     compressive_strength: float
+    fracture_energy: float = 0.0
 
     @classmethod
     def from_fem(cls, material) -> HandoverMaterial:
@@ -142,9 +145,11 @@ class Handover:
     transfer: dict
 
     def failure(self) -> FailureCriterion:
-        """The DEM criterion equal to the FEM one (Mohr-Coulomb with tension cut-off)."""
+        """The DEM criterion equal to the FEM one (Mohr-Coulomb with tension cut-off), with the
+        material's fracture energy for the softening after it (``FailureCriterion``)."""
         return FailureCriterion(
-            "mohr_coulomb", self.material.tensile_strength, self.material.compressive_strength
+            "mohr_coulomb", self.material.tensile_strength, self.material.compressive_strength,
+            self.material.fracture_energy,
         )
 
 
@@ -534,6 +539,7 @@ def activate_handover(dem: DemSystem, body: int, handover: Handover) -> dict:
                                 "DEM backend (per-quadruple strengths are fixed on the device)")
         dem.element_tensile_strength[weak] *= handover.residual_strength_fraction
         dem.element_compressive_strength[weak] *= handover.residual_strength_fraction
+        dem.set_ultimate_index()  # kappa_u depends on f_t
     dem.compute_forces()
     mass = float(masses.sum())
     momentum = (masses[:, None] * velocity[ids]).sum(axis=0)

@@ -72,16 +72,18 @@ def _rotation(q: np.ndarray) -> np.ndarray:
     return quaternion_to_matrix(q)
 
 
-def split_by_striker(dem, body: int) -> dict[int, dict[str, Any]]:
+def split_by_striker(dem, body: int, part=None) -> dict[Any, dict[str, Any]]:
     """Contact force on DEM body ``body`` from each other body, from the last DEM evaluation.
 
     Args:
         dem: a ``DemSystem``.
         body: the struck body's index.
+        part: optional (n_spheres,) int label of each sphere's part of its body (the fragments
+            of a broken QDEM body); the strikers are then ``(body index, part)`` pairs.
 
     Returns:
-        striker body index -> ``force`` (3,) [N] on the struck body, ``point`` (3,) force centroid
-        of the contact points [m], ``pairs`` (sphere pairs in contact), ``spheres`` (struck
+        striker body index (or ``(body, part)``) -> ``force`` (3,) [N] on the struck body,
+        ``point`` (3,) force centroid of the contact points [m], ``pairs`` (sphere pairs in contact), ``spheres`` (struck
         spheres in contact), ``sphere_diameter`` [m], ``relative_velocity`` (3,) mean velocity of
         the striker's contact spheres relative to the struck ones [m/s]. Empty if none.
     """
@@ -114,18 +116,19 @@ def split_by_striker(dem, body: int) -> dict[int, dict[str, Any]]:
     unit = d / np.maximum(dist, 1e-300)[:, None]
     point = position[s] + (radius[s] - 0.5 * overlap)[:, None] * unit
     striker = body_id[p]
+    piece = np.full(p.size, -1, np.int64) if part is None else np.asarray(part)[p]
     # each struck sphere's force shared among its pairs by overlap (equal shares if none)
     weight = np.where(overlap > 0, overlap, 1e-300)
     total = np.bincount(rows, weights=weight, minlength=spheres.size)
     share = weight / total[rows]
     pair_force = force[rows] * share[:, None]
     out = {}
-    for b in np.unique(striker):
-        sel = striker == b
+    for b, k in sorted(set(zip(striker.tolist(), piece.tolist(), strict=True))):
+        sel = (striker == b) & (piece == k)
         f = pair_force[sel].sum(axis=0)
         mag = np.linalg.norm(pair_force[sel], axis=1)
         w = mag if mag.sum() > 0 else np.ones(mag.size)
-        out[int(b)] = {
+        out[int(b) if part is None else (int(b), int(k))] = {
             "force": f,
             "point": (w[:, None] * point[sel]).sum(axis=0) / w.sum(),
             "pairs": int(sel.sum()),
@@ -141,7 +144,8 @@ class Impact:
     """One contact episode of a striker on a struck body (see the module docstring).
 
     Vectors are in the flume frame unless named ``*_body_m`` / ``*_body_n`` (struck body's frame
-    at t = 0); masses are None for a fixed body.
+    at t = 0); masses are None for a fixed body. ``striker_part``: the part of a split striker
+    (a fragment of a broken body) when the recorder was given ``parts``, else None.
     """
 
     striker: str
@@ -170,6 +174,7 @@ class Impact:
     history_force_n: list[float]
     history_pairs: list[int] = dataclasses.field(default_factory=list)
     check: dict[str, Any] | None = None
+    striker_part: dict[str, Any] | None = None
 
     @property
     def effective_mass_kg(self) -> float | None:
@@ -191,9 +196,16 @@ class Impact:
 class ImpactRecorder:
     """Contact episodes on the struck bodies of a DEM, closed into :class:`Impact` records."""
 
-    def __init__(self, dem, struck: list[str], time: float) -> None:
-        """Follow the DEM bodies named ``struck`` (their pose now is their body frame)."""
+    def __init__(self, dem, struck: list[str], time: float, parts=None) -> None:
+        """Follow the DEM bodies named ``struck`` (their pose now is their body frame).
+
+        ``parts``: optional callable ``dem -> (labels (n_spheres,) int, parts {(body, label):
+        dict})`` that splits strikers into parts (the fragments of a broken body: the label a
+        stable id, the dict a JSON-able description, kept in ``Impact.striker_part`` as it was
+        when the contact began); sampled with every step.
+        """
         self.struck = list(struck)
+        self.parts = parts
         dem.finalize()
         names = list(dem.body_names)
         missing = [n for n in self.struck if n not in names]
@@ -232,16 +244,22 @@ class ImpactRecorder:
         total = dem.host("body_contact_force")
         rose = bodies["peak_run"] > previous["peak_run"]  # a new sub-step maximum in this step
         seen = set()
+        labels, part_names = None, {}
         for struck in self.struck:
             b = names.index(struck)
             if not np.any(total[b] != 0.0):
                 continue
-            for s, c in split_by_striker(dem, b).items():
-                key = f"{names[s]}|{struck}"
+            if self.parts is not None and labels is None:  # only when something touches
+                labels, part_names = self.parts(dem)
+            for key_s, c in split_by_striker(dem, b, labels).items():
+                s, label = key_s if labels is not None else (key_s, -1)
+                part = part_names.get((s, label))
+                key = f"{names[s]}|{struck}" if part is None else f"{names[s]}/{label}|{struck}"
                 seen.add(key)
                 ep = self.open.get(key)
                 if ep is None:
                     ep = self.open[key] = self._open(names[s], struck, s, b, c, previous, time)
+                    ep["part"] = part
                 ep["t"].append(time)
                 ep["f"].append(c["force"].tolist())
                 ep["x"].append(c["point"].tolist())
@@ -312,7 +330,8 @@ class ImpactRecorder:
             samples=int(t.size), history_time_s=tt.tolist(),
             history_force_n=np.linalg.norm(ff, axis=1).tolist(),
             history_pairs=[0, *(int(n[0]) for n in ep["n"]),
-                           0 if time is not None else int(ep["n"][-1][0])])
+                           0 if time is not None else int(ep["n"][-1][0])],
+            striker_part=ep.get("part"))
         self.impacts.append(imp)
         return imp
 

@@ -11,7 +11,19 @@ carrying the same stress get the same index:
 An index >= 1 means failed. Plain scalar functions (no numba here); the CPU backend wraps them with
 ``numba.njit(inline="always")``.
 
+Softening (crack band, Bazant & Oh 1983). A quadruple that reaches index 1 does not vanish at
+once when the material has a fracture energy G_f: its stress is ``(1 - D)`` times the elastic
+(effective) stress, with the damage D driven by the largest index reached so far, kappa (the
+index is homogeneous of degree one in the stress, so kappa is an equivalent strain in units of
+the strain at peak). Linear softening in uniaxial tension, from f_t at kappa = 1 to zero at
+``kappa_u = 2 G_f E / (f_t^2 h)``, dissipates ``f_t eps_u / 2 = G_f / h`` per unit volume, i.e.
+G_f per unit crack area for a crack band of width h (the quadruple's width), whatever the
+lattice spacing. ``kappa_u <= 1`` (G_f = 0, or h above 2 E G_f / f_t^2, where the band would
+snap back) is the brittle limit: removal at index 1. The quadruple is removed when D = 1.
+
 References:
+    Bazant, Z. P., Oh, B. H. (1983). Crack band theory for fracture of concrete. Materiaux et
+    Constructions 16, 155-177, doi:10.1007/BF02486267.
     Rankine, W. J. M. (1857). On the stability of loose earth. Phil. Trans. R. Soc. 147, 9-27,
     doi:10.1098/rstl.1857.0003.
     Smith, O. K. (1961). Eigenvalues of a symmetric 3x3 matrix. Commun. ACM 4(4), 168,
@@ -97,3 +109,40 @@ def principal_stresses(
     s3 = mean + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
     s2 = 3.0 * mean - s1 - s3
     return s1, s2, s3
+
+
+def ultimate_index(fracture_energy: float, youngs_modulus: float, tensile_strength: float,
+                   band_width: float) -> float:
+    """Index ``kappa_u = max(1, 2 G_f E / (f_t^2 h))`` at which a softening quadruple is removed.
+
+    Args:
+        fracture_energy: G_f [J/m^2], >= 0 (0: brittle).
+        youngs_modulus: E [Pa]; tensile_strength: f_t [Pa], > 0.
+        band_width: crack band width h of the quadruple [m], > 0.
+
+    Returns:
+        kappa_u [-], >= 1 (1: removed when the index first reaches 1).
+    """
+    return max(1.0, 2.0 * fracture_energy * youngs_modulus
+               / (tensile_strength * tensile_strength * band_width))
+
+
+def softening_damage(kappa: float, kappa_u: float) -> float:
+    """Damage D of linear softening at the largest index so far, kappa (Bazant & Oh 1983).
+
+    ``(1 - D) kappa`` falls linearly from 1 at kappa = 1 to 0 at kappa_u:
+    ``D = 1 - (kappa_u - kappa) / (kappa (kappa_u - 1))``; D = 0 below 1 and D = 1 from kappa_u
+    on (at once for ``kappa_u <= 1``).
+
+    Args:
+        kappa: largest failure index reached [-].
+        kappa_u: index of complete softening, ``ultimate_index`` [-].
+
+    Returns:
+        D in [0, 1] [-].
+    """
+    if kappa < 1.0:
+        return 0.0
+    if kappa >= kappa_u:
+        return 1.0
+    return 1.0 - (kappa_u - kappa) / (kappa * (kappa_u - 1.0))

@@ -13,7 +13,7 @@ Interfaces used by the coupling (all SI, positions always 3-D):
     external_force: (n, 3) [N] the caller fills before ``advance``; applied to the owning rigid body
         (force and torque about its centre of mass) or QDEM particle, then cleared.
     body_position, body_velocity, body_quaternion, body_omega, body_mass, body_inertia: per body.
-    element_stress (ne, 6), element_failure_index (ne,), fragments().
+    element_stress (ne, 6), element_failure_index (ne,), element_damage (ne,), fragments().
 
 Checkpoints: ``get_state()`` returns every array the future depends on (state arrays, tangential
 contact history, clock, fracture events) and ``set_state`` loads it into a system built the same
@@ -58,7 +58,8 @@ _STATIC = (
     "rigid_spheres", "qdem_particles", "body_sphere_ptr", "body_sphere", "plane_point",
     "plane_normal", "tetrahedra", "element_volume", "element_lambda", "element_mu",
     "element_damping_time", "element_tensile_strength", "element_compressive_strength",
-    "element_criterion", "element_body", "element_dm_inv", "node_element_ptr",
+    "element_criterion", "element_ultimate_index", "element_body", "element_dm_inv",
+    "node_element_ptr",
     "node_element_slot", "bond_ptr", "bond_partner", "body_self_contact", "elastic_sphere_ptr",
     "elastic_sphere", "_kick_mass", "_contact_inv_mass",
 )
@@ -67,7 +68,7 @@ _STATE = (
     "position", "velocity", "omega", "body_position", "body_quaternion", "body_momentum",
     "body_velocity", "body_omega", "body_force", "body_torque", "external_force", "contact_force",
     "contact_torque", "total_force", "element_force", "element_stress", "element_failure_index",
-    "element_alive", "bond_count", "active", "_cell_of", "_sorted", "_overflow", "_max_overlap",
+    "element_damage", "element_alive", "bond_count", "active", "_cell_of", "_sorted", "_overflow", "_max_overlap",
     "_max_overlap_partner", "wall_force", "body_contact_force", "body_wall_force",
     "body_contact_peak", "body_contact_peak_run", "body_contact_peak_time",
 )
@@ -79,7 +80,8 @@ STATUS_OVERFLOW = 8
 _SNAPSHOT = (
     "position", "velocity", "omega", "body_position", "body_quaternion", "body_momentum",
     "body_velocity", "body_omega", "body_force", "body_torque", "contact_force", "contact_torque",
-    "total_force", "element_force", "element_stress", "element_failure_index", "wall_force",
+    "total_force", "element_force", "element_stress", "element_failure_index", "element_damage",
+    "wall_force",
     "body_contact_force", "body_wall_force", "body_contact_peak", "body_contact_peak_run",
     "body_contact_peak_time",
 )
@@ -114,15 +116,22 @@ class ContactModel:
 class FailureCriterion:
     """Quadruple failure criterion (same formulas as the FEM stage, see ``failure_math``).
 
+    A quadruple whose index reaches 1 is removed at once (brittle, ``fracture_energy`` 0) or
+    softens linearly over the crack band of its own width (Bazant & Oh 1983, doi:
+    10.1007/BF02486267; ``failure_math.softening_damage``) and is removed when its damage
+    reaches 1, having dissipated G_f per unit crack area.
+
     Attributes:
         name: "rankine" or "mohr_coulomb".
         tensile_strength: f_t > 0 [Pa].
         compressive_strength: f_c > 0 [Pa] (Mohr-Coulomb only).
+        fracture_energy: mode-I fracture energy G_f >= 0 [J/m^2] (0: brittle).
     """
 
     name: str
     tensile_strength: float
     compressive_strength: float = math.inf
+    fracture_energy: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -165,6 +174,20 @@ class _Body:
     fixed_mask: np.ndarray | None = None
     failure: FailureCriterion | None = None
     extra: dict = field(default_factory=dict)
+
+
+def _band_width(corners: np.ndarray, volume: np.ndarray) -> np.ndarray:
+    """Crack band width of each quadruple: its height over its largest face, ``3 V / A_max`` [m].
+
+    The width of the element normal to the crack that runs along its largest face (for a lattice
+    quadruple, about the spacing of the lattice planes); Bazant & Oh (1983) take the element
+    width across the band. ``corners`` (m, 4, 3) [m], ``volume`` (m,) [m^3].
+    """
+    faces = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
+    area = np.stack([0.5 * np.linalg.norm(np.cross(corners[:, b] - corners[:, a],
+                                                   corners[:, c] - corners[:, a]), axis=1)
+                     for a, b, c in faces], axis=1)
+    return 3.0 * volume / area.max(axis=1)
 
 
 def _vec3(value, what: str) -> np.ndarray:
@@ -504,6 +527,10 @@ class DemSystem:
             _positive(failure.tensile_strength, f"{label}: failure tensile_strength")
             if failure.name == "mohr_coulomb":
                 _positive(failure.compressive_strength, f"{label}: failure compressive_strength")
+            g_f = failure.fracture_energy
+            if not (math.isfinite(g_f) and g_f >= 0.0):
+                raise InputError(f"{label}: failure fracture_energy must be >= 0 J/m^2, got "
+                                 f"{g_f!r}")
         pos = np.asarray(lattice.positions, dtype=np.float64)
         tets = np.asarray(lattice.tetrahedra, dtype=np.int64)
         x = pos[tets]
@@ -733,6 +760,7 @@ class DemSystem:
 
     def _build_elements(self, bodies: list[_Body], first: np.ndarray) -> None:
         tets, vols, lam, mu, tau, f_t, f_c, crit, owner = [], [], [], [], [], [], [], [], []
+        g_f, width = [], []
         for k, b in enumerate(bodies):
             if b.kind != cpu.ELASTIC:
                 continue
@@ -744,14 +772,17 @@ class DemSystem:
             lam.append(np.full(ne, la))
             mu.append(np.full(ne, m))
             tau.append(np.full(ne, b.damping_time))
+            width.append(_band_width(b.centers[b.lattice.tetrahedra], b.extra["volume"]))
             if b.failure is None:
                 crit.append(np.full(ne, -1, np.int64))
                 f_t.append(np.ones(ne))
                 f_c.append(np.ones(ne))
+                g_f.append(np.zeros(ne))
             else:
                 crit.append(np.full(ne, failure_math.CRITERION_CODES[b.failure.name], np.int64))
                 f_t.append(np.full(ne, float(b.failure.tensile_strength)))
                 f_c.append(np.full(ne, float(b.failure.compressive_strength)))
+                g_f.append(np.full(ne, float(b.failure.fracture_energy)))
             owner.append(np.full(ne, k, np.int64))
         n = self.n_spheres
         if tets:
@@ -763,6 +794,8 @@ class DemSystem:
             self.element_tensile_strength = np.concatenate(f_t)
             self.element_compressive_strength = np.concatenate(f_c)
             self.element_criterion = np.concatenate(crit)
+            self.element_fracture_energy = np.concatenate(g_f)
+            self.element_band_width = np.concatenate(width)
             self.element_body = np.concatenate(owner)
         else:
             self.tetrahedra = np.zeros((0, 4), np.int64)
@@ -773,7 +806,10 @@ class DemSystem:
             self.element_tensile_strength = np.zeros(0)
             self.element_compressive_strength = np.zeros(0)
             self.element_criterion = np.zeros(0, np.int64)
+            self.element_fracture_energy = np.zeros(0)
+            self.element_band_width = np.zeros(0)
             self.element_body = np.zeros(0, np.int64)
+        self.set_ultimate_index()
         ne = len(self.tetrahedra)
         x = self.position[self.tetrahedra]
         dm = np.stack([x[:, 1] - x[:, 0], x[:, 2] - x[:, 0], x[:, 3] - x[:, 0]], axis=2)
@@ -787,6 +823,7 @@ class DemSystem:
         self.element_force = np.zeros((ne, 4, 3))
         self.element_stress = np.zeros((ne, 6))
         self.element_failure_index = np.zeros(ne)
+        self.element_damage = np.zeros(ne)
         # Transposed index node -> (element, local node), in ascending element order.
         slots = np.arange(4 * ne, dtype=np.int64)
         nodes = self.tetrahedra.ravel()
@@ -810,6 +847,27 @@ class DemSystem:
         self.bond_count = cnt.astype(np.int64)
         self.bond_ptr = np.concatenate([[0], np.cumsum(np.bincount(uniq[:, 0],
             minlength=n))]).astype(np.int64)
+
+    def set_ultimate_index(self) -> None:
+        """``element_ultimate_index`` kappa_u from each quadruple's G_f, E, f_t and band width
+        (``failure_math.ultimate_index``); again after a strength is changed (a residual
+        strength at the hand-over), on the GPU into the device array and its host copy."""
+        final = self._final
+        get = self.host if final else (lambda name: getattr(self, name))
+        lam, mu = get("element_lambda"), get("element_mu")
+        e_mod = mu * (3.0 * lam + 2.0 * mu) / (lam + mu) if len(mu) else np.zeros(0)
+        values = np.array([
+            failure_math.ultimate_index(float(g), float(e), float(f), float(h))
+            for g, e, f, h in zip(self.element_fracture_energy, e_mod,
+                                  get("element_tensile_strength"), self.element_band_width,
+                                  strict=True)], dtype=np.float64)
+        if not final:
+            self.element_ultimate_index = values
+        elif self.on_device:
+            self._host_static["element_ultimate_index"] = values
+            self.element_ultimate_index.copy_to_device(values)
+        else:
+            self.element_ultimate_index[:] = values
 
     # ------------------------------------------------------------------ time step
     def _estimate_dt(self) -> float:
@@ -842,6 +900,7 @@ class DemSystem:
         forces = np.zeros_like(self.element_force)
         stress = np.zeros_like(self.element_stress)
         index = np.zeros_like(self.element_failure_index)
+        undamaged = np.zeros_like(self.element_failure_index)
         total = np.zeros((n, 3))
         scale = 1e-6 * float(np.min(self.radius[self.qdem_particles]))
 
@@ -850,7 +909,9 @@ class DemSystem:
                 x, zeros, self.tetrahedra, self.element_alive, self.element_dm_inv,
                 self.element_volume, self.element_lambda, self.element_mu, no_damping,
                 self.element_tensile_strength, self.element_compressive_strength,
-                self.element_criterion, forces, stress, index)
+                self.element_criterion, self.element_ultimate_index, undamaged, forces, stress,
+                index)
+            undamaged[:] = 0.0  # the stiffness of the undamaged lattice (the upper bound)
             cpu.gather_particle_forces(self.qdem_particles, self.node_element_ptr,
                                        self.node_element_slot, self.element_alive, forces, zeros,
                                        zeros, total)
@@ -955,8 +1016,8 @@ class DemSystem:
                 self.element_dm_inv, self.element_volume, self.element_lambda, self.element_mu,
                 self.element_damping_time,
                 self.element_tensile_strength, self.element_compressive_strength,
-                self.element_criterion, self.element_force, self.element_stress,
-                self.element_failure_index,
+                self.element_criterion, self.element_ultimate_index, self.element_damage,
+                self.element_force, self.element_stress, self.element_failure_index,
             )
             self.timers["quadruples"] += time.perf_counter() - start
             self.counters["quadruples"] += self._alive_count
@@ -1081,7 +1142,7 @@ class DemSystem:
         self.steps += 1
         if self._has_failure and not deferred:
             alive = self.host("element_alive")
-            failed = np.flatnonzero((alive == 1) & (self.host("element_failure_index") >= 1.0))
+            failed = np.flatnonzero((alive == 1) & (self.host("element_damage") >= 1.0))
             if failed.size:
                 self._remove_elements(failed)
 
@@ -1129,7 +1190,7 @@ class DemSystem:
             if stop == cpu.SUBSTEPS_FRACTURE:
                 alive = self.element_alive
                 self._remove_elements(
-                    np.flatnonzero((alive == 1) & (self.element_failure_index >= 1.0)))
+                    np.flatnonzero((alive == 1) & (self.element_damage >= 1.0)))
             elif stop == cpu.SUBSTEPS_OVERFLOW:
                 # the sub-step stopped after its drift: grow the lists and finish it from Python
                 self._grow_history()
@@ -1164,7 +1225,8 @@ class DemSystem:
             self.qdem_particles, self.particle_damping, self.tetrahedra, self.element_alive,
             self.element_dm_inv, self.element_volume, self.element_lambda, self.element_mu,
             self.element_damping_time, self.element_tensile_strength,
-            self.element_compressive_strength, self.element_criterion, self.element_force,
+            self.element_compressive_strength, self.element_criterion,
+            self.element_ultimate_index, self.element_damage, self.element_force,
             self.element_stress, self.element_failure_index, self.node_element_ptr,
             self.node_element_slot,
             self.body_sphere_ptr, self.body_sphere, self.body_motion, self.body_mass,
@@ -1215,7 +1277,7 @@ class DemSystem:
                     self._substep_drift(dt)
                     self._substep_forces(dt, deferred=True)
                     if self._has_failure:
-                        k.note_failure(self.element_alive, self.element_failure_index, i,
+                        k.note_failure(self.element_alive, self.element_damage, i,
                                        self._first_failure)
                 status = self._read_status()
                 first = int(k.to_host(self._first_failure)[0]) if self._has_failure else -1
@@ -1234,7 +1296,7 @@ class DemSystem:
             if first >= 0:
                 alive = self.host("element_alive")
                 self._remove_elements(np.flatnonzero(
-                    (alive == 1) & (self.host("element_failure_index") >= 1.0)))
+                    (alive == 1) & (self.host("element_damage") >= 1.0)))
         self._grid_from_status()
         k.fill_zero(self.external_force)
         self._assemble_loads()

@@ -146,6 +146,16 @@ def fragment_labels(tetrahedra: np.ndarray, alive: np.ndarray, n: int) -> np.nda
     return label
 
 
+def fragment_order(mass: np.ndarray, quadruples: np.ndarray) -> np.ndarray:
+    """Indices of the bonded pieces (``quadruples`` > 0), heaviest first (ties by index).
+
+    Args:
+        mass: (k,) mass of each piece [kg]; quadruples: (k,) intact quadruples in it.
+    """
+    bonded = np.flatnonzero(quadruples > 0)
+    return bonded[np.argsort(-mass[bonded], kind="stable")]
+
+
 class DamageMonitor:
     """Sink, FEM checks and hand-over of one run (see the module docstring)."""
 
@@ -176,6 +186,8 @@ class DamageMonitor:
         self.drift = DriftTracker.for_system(scn, system)
         # struck structures: impacts and their FEM checks (pipelines.impacts)
         self.impact = ImpactMonitor.for_scenario(scn, system)
+        if self.impact is not None:
+            self.impact.parts = self._striker_parts
         if self.k_free is not None:
             self.x0 = system.body_centers()[self.k_free].copy()
             self.motion = {"displacement_m": 0.0, "tilt_deg": 0.0}
@@ -315,7 +327,9 @@ class DamageMonitor:
         # ``build_handover``), and the base layer rests on seats at the mound's top layer.
         cells = ho.StructureCells(cells.vertices + np.array(self.fem.offset), cells.cells,
                                   cells.original)
-        h = ho.build_handover(cells, failed, dx, ho.HandoverMaterial.from_fem(self.fem.material),
+        material = replace(ho.HandoverMaterial.from_fem(self.fem.material),
+                           fracture_energy=st.fracture_energy_j_m2)
+        h = ho.build_handover(cells, failed, dx, material,
                               inset=0.5 * dx,
                               residual_strength_fraction=scn.fem.residual_strength_fraction)
         cfg = scn.coupling
@@ -376,6 +390,7 @@ class DamageMonitor:
         bodies.append(spec)
         new_system = CoupledSystem(fs, bodies, dem)
         self._dem_body = body
+        self._dem = dem
         self._peak_speed = np.zeros(n_new)
         # where each particle of the new body starts: fragment displacements are measured from
         # here (a restart rebuilds the same body, so this is not checkpointed)
@@ -445,6 +460,61 @@ class DamageMonitor:
         start = np.stack([np.bincount(inv, weights=m * self._start_position[:, a])
                           for a in range(3)], 1)
         return inv, mass, com / mass[:, None], mom / mass[:, None], quads, start / mass[:, None]
+
+    def solid_fragment_labels(self, system, solid_ids: np.ndarray) -> np.ndarray | None:
+        """Fragment label of each solid particle for the snapshots (None before a hand-over).
+
+        Args:
+            system: the coupled system after the hand-over.
+            solid_ids: (ns,) ids of the solid particles in snapshot order.
+
+        Returns:
+            (ns,) int64: -1 not part of the broken structure, 0 a loose particle (no intact
+            quadruple), k >= 1 the k-th heaviest fragment now (the ranking of ``damage.json``).
+        """
+        if self.handover is None:
+            return None
+        inv, mass, _, _, quads, _ = self._fragments(system)
+        order = fragment_order(mass, quads)
+        rank = np.zeros(mass.size, np.int64)
+        rank[order] = np.arange(1, order.size + 1)
+        b = system.bodies[self.k_caisson]
+        local = np.asarray(solid_ids, np.int64) - b.first_id
+        mine = (local >= 0) & (local < b.count)
+        out = np.full(local.size, -1, np.int64)
+        out[mine] = rank[inv[local[mine]]]
+        return out
+
+    def _striker_parts(self, dem):
+        """Impact parts of the broken structure: (per-sphere label (n_spheres,), descriptions).
+
+        The label of a particle is the lowest particle index of its fragment (stable while the
+        fragment holds that particle) or -1 off the structure; each (DEM body, label) is
+        described by ``kind`` ("fragment" or "loose particle"), ``rank`` (1 = the heaviest
+        fragment now, as in ``damage.json``; 0 loose), ``mass_kg`` and ``particles``.
+        """
+        n = dem.n_spheres
+        labels = np.full(n, -1, np.int64)
+        if self._dem_body < 0 or dem is not getattr(self, "_dem", None):
+            return labels, {}
+        ids = np.flatnonzero(dem.host("body_id") == self._dem_body)
+        elems = dem.host("element_body") == self._dem_body
+        tets = dem.host("tetrahedra")[elems] - ids[0]
+        alive = dem.host("element_alive")[elems]
+        root = fragment_labels(tets, alive, ids.size)
+        labels[ids] = root
+        roots, inv = np.unique(root, return_inverse=True)
+        mass = np.bincount(inv, weights=dem.host("mass")[ids])
+        count = np.bincount(inv)
+        quads = np.bincount(inv[tets[alive == 1][:, 0]], minlength=roots.size)
+        rank = np.zeros(roots.size, np.int64)
+        order = fragment_order(mass, quads)
+        rank[order] = np.arange(1, order.size + 1)
+        parts = {(self._dem_body, int(r)): {
+            "kind": "fragment" if quads[k] > 0 else "loose particle", "rank": int(rank[k]),
+            "mass_kg": float(mass[k]), "particles": int(count[k])}
+            for k, r in enumerate(roots.tolist())}
+        return labels, parts
 
     def _sample_fragments(self, system) -> None:
         inv, _, _, vel, _, _ = self._fragments(system)
@@ -570,7 +640,7 @@ class DamageMonitor:
                 peak = np.zeros(mass.size)
                 np.maximum.at(peak, inv, self._peak_speed)
                 bonded = np.flatnonzero(quads > 0)
-                order = bonded[np.argsort(-mass[bonded])]
+                order = fragment_order(mass, quads)
                 data["fragment_count"] = int(bonded.size)
                 data["loose_particles"] = int(mass.size - bonded.size)
                 data["loose_mass_kg"] = float(mass[quads == 0].sum())

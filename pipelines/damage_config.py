@@ -90,6 +90,9 @@ class StructureConfig:
     compressive_strength_pa: float = field(default=30.0e6, metadata=meta("f_c (C30/37) [Pa]",
                                                                         gt=0))
     fracture: bool = field(default=False, metadata=meta("hand over to QDEM at the first failure"))
+    fracture_energy_j_m2: float = field(default=0.0, metadata=meta(
+        "mode-I fracture energy G_f of the QDEM quadruples after the hand-over [J/m^2]: linear "
+        "softening over the crack band (dem_stage.failure_math); 0 = brittle removal", ge=0))
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,9 @@ be the body's box. During the run ``ImpactMonitor`` samples the DEM contacts aft
 force (``coupling.impact.StructureCheck``), at most ``max_checks`` per structure (after that only
 impacts above the largest checked one). ``damage.json`` gets:
 
-- ``impacts``: every impact (time, striker, struck, peak force vector and magnitude, impulse,
+- ``impacts``: every impact (time, striker, with ``striker_part`` the fragment of a broken
+  ``[structure]`` that struck (its rank by mass, mass and particles when the contact began, or
+  a loose particle), struck, peak force vector and magnitude, impulse,
   duration, contact point, patch radius, sphere pairs, approach speed u, masses) with, for the
   linear contact law, the estimates from the run's own speed and stiffness: k = n k_n (the
   sphere pairs in contact at the peak), m the effective mass (m1 m2 / (m1 + m2); the striker's
@@ -170,6 +172,9 @@ class ImpactMonitor:
         # None until a DEM holds the struck bodies: a [structure] builds it at its hand-over
         self.recorder = None
         self._pending = None  # recorder state of a restart, applied once the DEM exists
+        # dem -> (per-sphere part labels, part descriptions): splits a broken structure's
+        # contacts by fragment (set by pipelines.damage.DamageMonitor; None: whole bodies)
+        self.parts = None
         self._start(system)
         bodies = {b.name: b for b in scn.body}
         self._files = {}
@@ -208,7 +213,7 @@ class ImpactMonitor:
         dem.finalize()
         if not set(self.names) <= set(dem.body_names):
             return
-        self.recorder = ImpactRecorder(dem, self.names, system.time)
+        self.recorder = ImpactRecorder(dem, self.names, system.time, parts=self.parts)
         if self._pending is not None:
             self.recorder.set_state(self._pending)
             self._pending = None

@@ -138,8 +138,11 @@ class SnapshotWriter:
     """Particle snapshots in ``particles.h5`` with a ``particles.xdmf`` index for ParaView.
 
     Layout: ``/fluid/<k>/{position,velocity,density,pressure,id}`` per snapshot k and
-    ``/solid/{position,id}`` once (fixed solids) or per snapshot (moving solids). A resume keeps
-    the snapshots up to ``resume_time``, or exactly the first ``keep_count`` when given.
+    ``/solid/{position,id}`` once (fixed solids) or per snapshot (moving solids,
+    ``/solid_moving/<k>/...``, with per-solid extras such as ``fragment``: the fragment label of
+    a broken structure, ``DamageMonitor.solid_fragment_labels``). A resume keeps the snapshots up
+    to ``resume_time``, or exactly the first ``keep_count`` when given. The XDMF index gives
+    each snapshot its own particle counts (the sink deletes fluid).
     """
 
     def __init__(self, out_dir: Path, dim: int, resume_time: float | None = None,
@@ -148,6 +151,8 @@ class SnapshotWriter:
         self.xdmf_path = out_dir / "particles.xdmf"
         self.dim = dim
         self.times: list[float] = []
+        # per snapshot: (fluid count, solid count, solid group, solid extras) for the index
+        self.grids: list[tuple[int, int, str, tuple[str, ...]]] = []
         if resume_time is not None and self.h5_path.exists():
             try:
                 self._trim(resume_time, keep_count)
@@ -156,6 +161,7 @@ class SnapshotWriter:
                 # keep it aside and go on with a new one (the run state is in the checkpoint)
                 os.replace(self.h5_path, self.h5_path.with_suffix(".h5.damaged"))
                 self.times = []
+                self.grids = []
         elif self.h5_path.exists():
             self.h5_path.unlink()
 
@@ -167,19 +173,35 @@ class SnapshotWriter:
                     return int(key) >= keep_count
                 return float(f[group][key].attrs["time_s"]) > resume_time + 1e-12
 
+            for key in list(f.get("solid_moving", {}).keys()):
+                if stale(key, "solid_moving"):
+                    del f["solid_moving"][key]
+            kept = []
             for key in list(f.get("fluid", {}).keys()):
                 if stale(key, "fluid"):
                     del f["fluid"][key]
                 else:
-                    self.times.append(float(f["fluid"][key].attrs["time_s"]))
-            for key in list(f.get("solid_moving", {}).keys()):
-                if stale(key, "solid_moving"):
-                    del f["solid_moving"][key]
-        self.times.sort()
+                    kept.append((float(f["fluid"][key].attrs["time_s"]), key))
+            for t, key in sorted(kept):
+                self.times.append(t)
+                moving = f.get("solid_moving", {})
+                sg = f"solid_moving/{key}" if key in moving else "solid"
+                ns = len(f[sg]["id"]) if sg in f else 0
+                extras = tuple(n for n in SOLID_EXTRAS if sg in f and n in f[sg])
+                self.grids.append((len(f["fluid"][key]["id"]), ns, sg, extras))
 
     def write(self, time_s: float, fluid: ParticleSet, solids: ParticleSet, solids_move: bool,
-              extra: dict[str, np.ndarray] | None = None) -> None:
-        """Append one snapshot and rewrite the XDMF index atomically."""
+              extra: dict[str, np.ndarray] | None = None,
+              solid_extra: dict[str, np.ndarray] | None = None) -> None:
+        """Append one snapshot and rewrite the XDMF index atomically.
+
+        Args:
+            time_s: snapshot time [s]; fluid, solids: host particle sets.
+            solids_move: solids are written with every snapshot (else once).
+            extra: per-fluid-particle arrays, (nf,) each.
+            solid_extra: per-solid-particle arrays of moving solids, (ns,) each, names from
+                ``SOLID_EXTRAS``.
+        """
         k = len(self.times)
         name = f"{k:06d}"
         with h5py.File(self.h5_path, "a") as f:
@@ -192,6 +214,8 @@ class SnapshotWriter:
             g["id"] = fluid.ids
             for key, arr in (extra or {}).items():
                 g[key] = arr
+            solid_group = "solid"
+            extras: tuple[str, ...] = ()
             if solids_move:
                 sg = f.require_group("solid_moving").create_group(name)
                 sg.attrs["time_s"] = time_s
@@ -199,6 +223,11 @@ class SnapshotWriter:
                 sg["velocity"] = solids.velocity.T
                 sg["pressure"] = solids.pressure
                 sg["id"] = solids.ids
+                for key, arr in (solid_extra or {}).items():
+                    assert key in SOLID_EXTRAS and len(arr) == solids.count, key
+                    sg[key] = arr
+                solid_group = f"solid_moving/{name}"
+                extras = tuple(solid_extra or {})
             elif "solid" not in f:
                 sg = f.create_group("solid")
                 sg["position"] = solids.position.T
@@ -206,14 +235,15 @@ class SnapshotWriter:
                 sg["id"] = solids.ids
             f.flush()
         self.times.append(time_s)
-        self._write_index(fluid.count, solids.count, solids_move, extra or {})
+        self.grids.append((fluid.count, solids.count, solid_group, extras))
+        self._write_index(extra or {})
 
-    def _write_index(self, nf: int, ns: int, solids_move: bool, extra: dict) -> None:
+    def _write_index(self, extra: dict) -> None:
         h5 = self.h5_path.name
         steps = []
-        for k, t in enumerate(self.times):
+        for k, (t, (nf, ns, sgroup, sextra)) in enumerate(zip(self.times, self.grids,
+                                                              strict=True)):
             name = f"{k:06d}"
-            sgroup = f"solid_moving/{name}" if solids_move else "solid"
             fluid_attrs = "".join(
                 _attr(n, f"fluid/{name}/{n}", nf, c)
                 for n, c in (("velocity", 3), ("density", 1), ("pressure", 1), ("id", 1))
@@ -223,7 +253,8 @@ class SnapshotWriter:
                 f'      <Time Value="{t!r}"/>\n'
                 + _grid("fluid", f"fluid/{name}/position", nf, h5, fluid_attrs)
                 + _grid("solid", f"{sgroup}/position", ns, h5,
-                        _attr("pressure", f"{sgroup}/pressure", ns, 1))
+                        _attr("pressure", f"{sgroup}/pressure", ns, 1)
+                        + "".join(_attr(n, f"{sgroup}/{n}", ns, 1) for n in sextra))
                 + "    </Grid>\n"
             )
         text = (
@@ -233,6 +264,10 @@ class SnapshotWriter:
             + "  </Grid>\n </Domain>\n</Xdmf>\n"
         )
         atomic_write_text(self.xdmf_path, text.replace("@H5@", h5))
+
+
+#: per-solid-particle arrays a snapshot of moving solids may carry (integer labels)
+SOLID_EXTRAS = ("fragment",)
 
 
 def _grid(name: str, pos: str, n: int, h5: str, attrs: str) -> str:
@@ -249,7 +284,7 @@ def _grid(name: str, pos: str, n: int, h5: str, attrs: str) -> str:
 def _attr(name: str, path: str, n: int, comps: int) -> str:
     kind = "Vector" if comps == 3 else "Scalar"
     dims = f"{n} 3" if comps == 3 else f"{n}"
-    number = "Int" if name == "id" else "Float"
+    number = "Int" if name in ("id", *SOLID_EXTRAS) else "Float"
     return (
         f'        <Attribute Name="{name}" AttributeType="{kind}" Center="Node">\n'
         f'          <DataItem Dimensions="{dims}" NumberType="{number}" Precision="8" Format="HDF">'

@@ -291,6 +291,13 @@ def plot_drag_vs_re(table: Path, path: Path, body: str = "cylinder") -> Path:
 WALL_COLOUR, OBSTACLE_COLOUR = "0.72", "0.45"
 BODY_COLOURS = ("tab:red", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
                 "tab:cyan", "tab:green")
+#: fragments of a broken structure (label k >= 1 of ``particles.h5`` ``fragment``), heaviest
+#: first, cycling; loose particles (label 0) in ``LOOSE_COLOUR``
+FRAGMENT_COLOURS = ("#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b",
+                    "#e377c2", "#bcbd22", "#17becf")
+LOOSE_COLOUR = "0.15"
+#: fragments named in the legend; the lighter ones share one entry
+LEGEND_FRAGMENTS = 6
 
 
 def solid_families(scn: Scenario, position, margin_m: float | None = None):
@@ -349,9 +356,10 @@ def write_particle_views(scn: Scenario, out_dir: Path,
 
     Fluid by speed (2nd-98th percentile colour range), tank walls light grey, obstacles dark
     grey, each body its own colour (labelled from its start geometry, followed through the
-    snapshots by particle id). 2-D runs have the side view only. Files: ``plots/particles_top.png``
-    and ``plots/particles_side.png`` for the last snapshot, ``..._t<time>.png`` for each of
-    ``times`` [s] (nearest snapshot).
+    snapshots by particle id); the particles of a broken structure by their ``fragment`` label
+    (``particles.h5``), each fragment its own colour and the loose particles dark grey. 2-D runs
+    have the side view only. Files: ``plots/particles_top.png`` and ``plots/particles_side.png``
+    for the last snapshot, ``..._t<time>.png`` for each of ``times`` [s] (nearest snapshot).
     """
     import h5py
     import numpy as np
@@ -382,11 +390,29 @@ def write_particle_views(scn: Scenario, out_dir: Path,
             spos = sg["position"][:] if sg is not None else np.zeros((0, 3))
             slab = (np.array([label_of.get(i, -1) for i in sg["id"][:].tolist()], np.int64)
                     if sg is not None else np.zeros(0, np.int64))
+            frag = sg["fragment"][:] if sg is not None and "fragment" in sg else None
             suffix = "" if not times else f"_t{t:g}"
             for view, h, v in views:
-                fig = _particle_view(scn, pos, speed, spos, slab, names, h, v, t, view)
+                fig = _particle_view(scn, pos, speed, spos, slab, names, h, v, t, view, frag)
                 written.append(save_figure(fig, _plot_dir(out_dir) / f"particles_{view}{suffix}.png"))
     return written
+
+
+def _draw_fragments(ax, spos, fragment, h, v, size) -> None:
+    """Fragments (label k >= 1) in ``FRAGMENT_COLOURS``, loose particles (0) in ``LOOSE_COLOUR``."""
+    import numpy as np
+
+    loose = fragment == 0
+    if loose.any():
+        ax.scatter(spos[loose, h], spos[loose, v], s=size, c=LOOSE_COLOUR, marker="o", lw=0,
+                   label=f"loose ({int(loose.sum())})")
+    for k in np.unique(fragment[fragment > 0]):
+        mine = fragment == k
+        label = (f"fragment {k}" if k <= LEGEND_FRAGMENTS
+                 else f"fragments > {LEGEND_FRAGMENTS}" if k == LEGEND_FRAGMENTS + 1 else None)
+        ax.scatter(spos[mine, h], spos[mine, v], s=size,
+                   c=FRAGMENT_COLOURS[(k - 1) % len(FRAGMENT_COLOURS)], marker="s", lw=0,
+                   label=label)
 
 
 def _plot_dir(out_dir: Path) -> Path:
@@ -395,16 +421,26 @@ def _plot_dir(out_dir: Path) -> Path:
     return plot_dir
 
 
-def _particle_view(scn, pos, speed, spos, slab, names, h, v, t, view):
-    """One view: walls, then fluid by speed, then obstacles and bodies on top."""
+def _particle_view(scn, pos, speed, spos, slab, names, h, v, t, view, fragment=None, ax=None):
+    """One view: walls, then fluid by speed, then obstacles and bodies, then fragments on top.
+
+    ``fragment``: (ns,) labels of ``particles.h5`` (-1 none, 0 loose, k >= 1 fragment k) or
+    None. ``ax``: draw into this axes (no colour bar, no new figure); returns the figure.
+    """
     import numpy as np
 
+    if fragment is None:
+        fragment = np.full(len(spos), -1, np.int64)
     every = np.vstack([pos, spos]) if len(spos) else pos
     pad = 2.0 * scn.sph.particle_spacing_m  # the wall layers lie outside the tank box
     lo, hi = every.min(axis=0) - pad, every.max(axis=0) + pad
     width = 9.0
     aspect = (hi[v] - lo[v]) / max(hi[h] - lo[h], 1e-12)
-    fig, ax = plt.subplots(figsize=(width, float(np.clip(width * aspect + 1.2, 2.5, 9.0))))
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(width, float(np.clip(width * aspect + 1.2, 2.5, 9.0))))
+    else:
+        fig = ax.figure
     n_all = max(len(pos) + len(spos), 1)
     size = max(0.3, 4000.0 / n_all ** 0.75)
     walls = slab < 0
@@ -419,16 +455,18 @@ def _particle_view(scn, pos, speed, spos, slab, names, h, v, t, view):
     water = matplotlib.colors.ListedColormap(plt.get_cmap("Blues")(np.linspace(0.3, 1.0, 256)))
     sc = ax.scatter(pos[order, h], pos[order, v], s=size, c=speed[order], cmap=water, lw=0,
                     vmin=vmin, vmax=max(vmax, vmin + 1e-9))
-    fig.colorbar(sc, ax=ax, label="fluid speed [m/s]", shrink=0.9)
+    if own:
+        fig.colorbar(sc, ax=ax, label="fluid speed [m/s]", shrink=0.9)
     n_bodies = len(scn.body)
     for k, name in enumerate(names):
-        mine = slab == k
+        mine = (slab == k) & (fragment < 0)
         if not mine.any():
             continue
         colour = BODY_COLOURS[k % len(BODY_COLOURS)] if k < n_bodies else OBSTACLE_COLOUR
         ax.scatter(spos[mine, h], spos[mine, v], s=1.5 * size, c=colour, marker="s", lw=0,
                    label=name)
-    if any((slab == k).any() for k in range(len(names))):
+    _draw_fragments(ax, spos, fragment, h, v, 1.5 * size)
+    if any((slab == k).any() for k in range(len(names))) or (fragment >= 0).any():
         ax.legend(fontsize=7, loc="upper right", markerscale=max(1.0, 6.0 / size))
     ax.set_aspect("equal")
     ax.set_xlim(lo[h], hi[h])

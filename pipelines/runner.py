@@ -304,7 +304,10 @@ class Runner:
         s = self.system
         s.compute_pressures()
         fluid, solids = s.to_host()
-        snaps.write(s.time, fluid, solids, s.solids_move)
+        labels = (self.monitor.solid_fragment_labels(s, solids.ids)
+                  if self.monitor is not None and s.solids_move else None)
+        snaps.write(s.time, fluid, solids, s.solids_move,
+                    solid_extra=None if labels is None else {"fragment": labels})
 
     def _check_health(self) -> None:
         problem = self.system.check_health()

@@ -31,6 +31,7 @@ _tangential_stiffness = _jit_inline(contact_math.tangential_stiffness)
 _tangential_damping = _jit_inline(contact_math.tangential_damping)
 _coulomb_scale = _jit_inline(contact_math.coulomb_scale)
 _failure_index = _jit_inline(failure_math.failure_index)
+_softening_damage = _jit_inline(failure_math.softening_damage)
 _principal_stresses = _jit_inline(failure_math.principal_stresses)
 _tetra_forces = _jit_inline(qdem_math.tetra_forces)
 _mass_weighted_mean = _jit_inline(qdem_math.mass_weighted_mean)
@@ -535,7 +536,8 @@ def reduce_body_contact_forces(
 @numba.njit(parallel=True, cache=True)
 def compute_element_forces(
     position, velocity, tetrahedra, alive, dm_inv, volume, lam, mu, tau,
-    tensile_strength, compressive_strength, criterion, element_force, element_stress, failure,
+    tensile_strength, compressive_strength, criterion, ultimate, damage, element_force,
+    element_stress, failure,
 ):
     """Nodal forces, Cauchy stress and failure index of every intact quadruple.
 
@@ -547,8 +549,13 @@ def compute_element_forces(
         lam, mu: Lame constants, shape (ne,) [Pa]; tau: Kelvin-Voigt time, shape (ne,) [s].
         tensile_strength, compressive_strength: f_t, f_c, shape (ne,) [Pa].
         criterion: 0 Rankine, 1 Mohr-Coulomb, -1 none, shape (ne,) int64.
-        element_force: output, shape (ne, 4, 3) [N]; element_stress: output (ne, 6) [Pa];
-        failure: output failure index, shape (ne,) [-].
+        ultimate: index of complete softening kappa_u (``failure_math.ultimate_index``;
+            1 = brittle), shape (ne,) [-].
+        damage: in/out damage D, raised to ``softening_damage`` of the index (never
+            lowered), shape (ne,) [-]; D = 1 means failed (the orchestrator removes it).
+        element_force: output, shape (ne, 4, 3) [N]; element_stress: output (ne, 6) [Pa],
+            both ``(1 - D)`` times the elastic ones for a softening quadruple;
+        failure: output failure index of the elastic (undamaged) stress, shape (ne,) [-].
     """
     for e in prange(tetrahedra.shape[0]):
         if alive[e] == 0:
@@ -571,9 +578,20 @@ def compute_element_forces(
             s1, s2, s3 = _principal_stresses(
                 stress[0], stress[1], stress[2], stress[3], stress[4], stress[5]
             )
-            failure[e] = _failure_index(
+            index = _failure_index(
                 s1, s3, tensile_strength[e], compressive_strength[e], criterion[e]
             )
+            failure[e] = index
+            d = max(damage[e], _softening_damage(index, ultimate[e]))
+            damage[e] = d
+            if ultimate[e] > 1.0 and d > 0.0:  # a softening quadruple carries (1 - D) of it
+                keep = 1.0 - d
+                for a in range(4):
+                    element_force[e, a, 0] *= keep
+                    element_force[e, a, 1] *= keep
+                    element_force[e, a, 2] *= keep
+                for a in range(6):
+                    stress[a] *= keep
 
 
 @numba.njit(parallel=True, cache=True)
@@ -928,8 +946,8 @@ def advance_substeps(
     # quadruples of QDEM bodies
     qdem_particles, particle_damping, tetrahedra, element_alive, element_dm_inv, element_volume,
     element_lambda, element_mu, element_damping_time, element_tensile_strength,
-    element_compressive_strength, element_criterion, element_force, element_stress,
-    element_failure_index, node_element_ptr, node_element_slot,
+    element_compressive_strength, element_criterion, element_ultimate_index, element_damage,
+    element_force, element_stress, element_failure_index, node_element_ptr, node_element_slot,
     # rigid bodies
     body_sphere_ptr, body_sphere, body_motion, body_mass, body_inertia, body_inertia_z, gravity,
     qdem_gravity, planar, body_position, body_quaternion, body_momentum, body_velocity, body_omega,
@@ -1010,8 +1028,8 @@ def advance_substeps(
             compute_element_forces(
                 position, velocity, tetrahedra, element_alive, element_dm_inv, element_volume,
                 element_lambda, element_mu, element_damping_time, element_tensile_strength,
-                element_compressive_strength, element_criterion, element_force, element_stress,
-                element_failure_index,
+                element_compressive_strength, element_criterion, element_ultimate_index,
+                element_damage, element_force, element_stress, element_failure_index,
             )
         reduce_body_loads(body_sphere_ptr, body_sphere, position, contact_force, contact_torque,
                           external_force, body_position, body_force, body_torque)
@@ -1034,6 +1052,6 @@ def advance_substeps(
                             body_velocity, body_omega, position, velocity, omega)
         if has_failure:
             for e in range(element_alive.shape[0]):
-                if element_alive[e] == 1 and element_failure_index[e] >= 1.0:
+                if element_alive[e] == 1 and element_damage[e] >= 1.0:
                     return step + 1, SUBSTEPS_FRACTURE, swaps, contacts, time
     return n_sub, SUBSTEPS_DONE, swaps, contacts, time

@@ -38,6 +38,7 @@ tangential_stiffness = _device(contact_math.tangential_stiffness)
 tangential_damping = _device(contact_math.tangential_damping)
 coulomb_scale = _device(contact_math.coulomb_scale)
 failure_index = _device(failure_math.failure_index)
+softening_damage = _device(failure_math.softening_damage)
 principal_stresses = _device(failure_math.principal_stresses)
 tetra_forces = _device(qdem_math.tetra_forces)
 mass_weighted_mean = _device(qdem_math.mass_weighted_mean)
@@ -484,7 +485,8 @@ def compute_contact_forces(
 @cuda.jit
 def _element_forces_kernel(
     position, velocity, tetrahedra, alive, dm_inv, volume, lam, mu, tau,
-    tensile_strength, compressive_strength, criterion, element_force, element_stress, failure,
+    tensile_strength, compressive_strength, criterion, ultimate, damage, element_force,
+    element_stress, failure,
 ):
     e = cuda.grid(1)
     if e >= tetrahedra.shape[0]:
@@ -509,14 +511,26 @@ def _element_forces_kernel(
         s1, s2, s3 = principal_stresses(
             stress[0], stress[1], stress[2], stress[3], stress[4], stress[5]
         )
-        failure[e] = failure_index(
+        index = failure_index(
             s1, s3, tensile_strength[e], compressive_strength[e], criterion[e]
         )
+        failure[e] = index
+        d = max(damage[e], softening_damage(index, ultimate[e]))
+        damage[e] = d
+        if ultimate[e] > 1.0 and d > 0.0:  # a softening quadruple carries (1 - D) of it
+            keep = 1.0 - d
+            for a in range(4):
+                element_force[e, a, 0] *= keep
+                element_force[e, a, 1] *= keep
+                element_force[e, a, 2] *= keep
+            for a in range(6):
+                stress[a] *= keep
 
 
 def compute_element_forces(
     position, velocity, tetrahedra, alive, dm_inv, volume, lam, mu, tau,
-    tensile_strength, compressive_strength, criterion, element_force, element_stress, failure,
+    tensile_strength, compressive_strength, criterion, ultimate, damage, element_force,
+    element_stress, failure,
 ) -> None:
     """Nodal forces, Cauchy stress and failure index of every intact quadruple.
 
@@ -528,15 +542,21 @@ def compute_element_forces(
         lam, mu: Lame constants, shape (ne,) [Pa]; tau: Kelvin-Voigt time, shape (ne,) [s].
         tensile_strength, compressive_strength: f_t, f_c, shape (ne,) [Pa].
         criterion: 0 Rankine, 1 Mohr-Coulomb, -1 none, shape (ne,) int64.
-        element_force: output, shape (ne, 4, 3) [N]; element_stress: output (ne, 6) [Pa];
-        failure: output failure index, shape (ne,) [-].
+        ultimate: index of complete softening kappa_u (``failure_math.ultimate_index``;
+            1 = brittle), shape (ne,) [-].
+        damage: in/out damage D, raised to ``softening_damage`` of the index (never
+            lowered), shape (ne,) [-]; D = 1 means failed (the orchestrator removes it).
+        element_force: output, shape (ne, 4, 3) [N]; element_stress: output (ne, 6) [Pa],
+            both ``(1 - D)`` times the elastic ones for a softening quadruple;
+        failure: output failure index of the elastic (undamaged) stress, shape (ne,) [-].
     """
     ne = tetrahedra.shape[0]
     if ne == 0:
         return
     _element_forces_kernel[_blocks(ne), THREADS_PER_BLOCK](
         position, velocity, tetrahedra, alive, dm_inv, volume, lam, mu, tau,
-        tensile_strength, compressive_strength, criterion, element_force, element_stress, failure,
+        tensile_strength, compressive_strength, criterion, ultimate, damage, element_force,
+    element_stress, failure,
     )
 
 
@@ -1068,27 +1088,27 @@ def note_overflow(overflow, overflow_seen) -> None:
 
 
 @cuda.jit
-def _note_failure_kernel(alive, failure_index, step, first_failure):
+def _note_failure_kernel(alive, damage, step, first_failure):
     e = cuda.grid(1)
-    if e < alive.shape[0] and alive[e] == 1 and failure_index[e] >= 1.0:
+    if e < alive.shape[0] and alive[e] == 1 and damage[e] >= 1.0:
         cuda.atomic.compare_and_swap(first_failure, -1, step)
 
 
-def note_failure(alive, failure_index, step: int, first_failure) -> None:
-    """Set ``first_failure[0] = step`` if it is still -1 and an intact quadruple has failed.
+def note_failure(alive, damage, step: int, first_failure) -> None:
+    """Set ``first_failure[0] = step`` if it is still -1 and an intact quadruple has failed (D = 1).
 
     Launched after every sub-step of an advance, so fracture is found on the device and the host
     reads one number per advance (``DemSystem._advance_device``).
 
     Args:
         alive: 1 if the quadruple is intact, shape (ne,) uint8.
-        failure_index: of the last element evaluation, shape (ne,) [-].
+        damage: D of the last element evaluation, shape (ne,) [-].
         step: index of the sub-step inside the advance.
         first_failure: in/out, shape (1,) int64, -1 while nothing failed.
     """
     if alive.shape[0]:
         _note_failure_kernel[_blocks(alive.shape[0]), THREADS_PER_BLOCK](
-            alive, failure_index, step, first_failure)
+            alive, damage, step, first_failure)
 
 
 # ---- array management (the CPU backend has the same names) ----------------------------------------

@@ -9,6 +9,8 @@ flow (tests/validation/seawall_collapse) are here without the flow.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -57,6 +59,9 @@ def test_wall_on_house_contact_is_an_impact_with_fem_check(handed_over):
     impact = monitor.impact
     dem = after.dem
     impact.after_step(after)  # the DEM now holds the house: recording starts
+    # one FEM check per structure, then only impacts above it (the loose particles' small
+    # contacts are listed, not checked: the test's cost)
+    impact.cfg = replace(impact.cfg, max_checks=1)
     assert impact.recorder is not None and impact.recorder.impacts == []
     wall = list(dem.body_names).index("wall")
     ids = np.flatnonzero(dem.host("body_id") == wall)
@@ -76,12 +81,55 @@ def test_wall_on_house_contact_is_an_impact_with_fem_check(handed_over):
     after.time += 1e-3
     impact.after_step(after)  # apart: it closes and the house gets its FEM check
     hits = impact.recorder.impacts
-    assert len(hits) == 1 and hits[0].striker == "wall" and hits[0].struck == "house"
-    assert hits[0].peak_force_magnitude_n >= scn.impact.min_peak_force_n
-    assert hits[0].peak_force_n[0] > 0.0  # the house is pushed downstream (+x)
-    check = hits[0].check
+    assert hits and all(h.striker == "wall" and h.struck == "house" for h in hits)
+    # one impact per piece of the broken wall that touched: the bonded wall and the loose
+    # particles of its failed base layer, each named by its part (DamageMonitor._striker_parts)
+    parts = [h.striker_part for h in hits]
+    n_wall = int((dem.host("body_id") == wall).sum())
+    main = next(h for h in hits if h.striker_part["rank"] == 1)
+    assert main.striker_part["kind"] == "fragment" and sum(p["rank"] == 1 for p in parts) == 1
+    assert 1 < main.striker_part["particles"] <= n_wall
+    assert main.striker_part["mass_kg"] <= dem.host("mass")[ids].sum()
+    loose = [h for h in hits if h.striker_part["kind"] == "loose particle"]
+    assert all(h.striker_part["particles"] == 1 and h.striker_part["rank"] == 0 for h in loose)
+    assert main.peak_force_magnitude_n == max(h.peak_force_magnitude_n for h in hits)
+    assert main.peak_force_magnitude_n >= scn.impact.min_peak_force_n
+    assert main.peak_force_n[0] > 0.0  # the house is pushed downstream (+x)
+    check = main.check
     assert check is not None and check["max_utilisation"] > 0.0
     assert check["fem_file"] == "seawall_house.toml"
     summary = impact.summary()
+    assert [i["striker_part"] for i in summary["impacts"]] == parts
     house = next(s for s in summary["struck_structures"] if s["body"] == "house")
-    assert house["checked_impacts"] == 1 and house["max_utilisation"] == check["max_utilisation"]
+    checked = [h.check["max_utilisation"] for h in hits if h.check is not None]
+    assert house["checked_impacts"] == len(checked) and house["max_utilisation"] == max(checked)
+
+
+def test_snapshot_fragment_labels(handed_over, tmp_path):
+    """Per-solid fragment labels of particles.h5: -1 off the wall, 0 loose, k the k-th heaviest
+    fragment, the same pieces as damage.json's ranking; written to the snapshot and its XDMF."""
+    import h5py
+
+    from pipelines.output import SnapshotWriter
+
+    scn, monitor, before, after, _ = handed_over
+    assert monitor.solid_fragment_labels(after, after.sph.solids.ids) is None  # not handed over
+    monitor.handover = {"time_s": after.time}  # as _hand_over records it (the fixture skips it)
+    fluid, solids = after.to_host()
+    labels = monitor.solid_fragment_labels(after, solids.ids)
+    wall = next(b for b in after.bodies if b.name == "wall")
+    mine = (solids.ids >= wall.first_id) & (solids.ids < wall.first_id + wall.count)
+    assert np.all(labels[~mine] == -1) and np.all(labels[mine] >= 0)
+    _, mass, _, _, quads, _ = monitor._fragments(after)
+    assert labels.max() == int((quads > 0).sum()) and (labels == 0).sum() == int((quads == 0).sum())
+    # fragment k's particles weigh the k-th largest bonded mass
+    order = np.sort(mass[quads > 0])[::-1]
+    m = after.dem.host("mass")[np.flatnonzero(after.dem.host("body_id") == monitor._dem_body)]
+    local = solids.ids[mine] - wall.first_id
+    for k in (1, int(labels.max())):
+        assert m[local[labels[mine] == k]].sum() == pytest.approx(order[k - 1], rel=1e-12)
+    snaps = SnapshotWriter(tmp_path, 3)
+    snaps.write(after.time, fluid, solids, True, solid_extra={"fragment": labels})
+    with h5py.File(tmp_path / "particles.h5") as f:
+        np.testing.assert_array_equal(f["solid_moving/000000/fragment"][:], labels)
+    assert 'Attribute Name="fragment"' in (tmp_path / "particles.xdmf").read_text()

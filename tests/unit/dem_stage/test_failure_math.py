@@ -30,3 +30,21 @@ def test_principal_stresses_match_eigenvalues():
     # Diagonal and repeated eigenvalues.
     assert principal_stresses(1.0, 3.0, 2.0, 0.0, 0.0, 0.0) == (3.0, 2.0, 1.0)
     assert np.allclose(principal_stresses(2.0, 2.0, 2.0, 0.0, 0.0, 0.0), (2.0, 2.0, 2.0))
+
+
+def test_softening_damage_law_and_brittle_limit():
+    from dem_stage.failure_math import softening_damage, ultimate_index
+
+    # kappa_u = 2 G_f E / (f_t^2 h), at least 1 (brittle: removal at the first index of 1)
+    assert ultimate_index(10.0, 2.2e9, 1.0e5, 0.14) == pytest.approx(2 * 10 * 2.2e9 / 1e10 / 0.14)
+    assert ultimate_index(0.0, 2.2e9, 1.0e5, 0.14) == 1.0
+    assert ultimate_index(1e-3, 2.2e9, 1.0e5, 0.14) == 1.0  # the band would snap back
+    assert softening_damage(0.999, 1.0) == 0.0 and softening_damage(1.0, 1.0) == 1.0
+    k_u = 20.0
+    kappa = np.linspace(0.0, 25.0, 2001)
+    d = np.array([softening_damage(k, k_u) for k in kappa])
+    assert d[kappa < 1.0].max() == 0.0 and d[kappa >= k_u].min() == 1.0
+    assert np.all(np.diff(d) >= 0.0)
+    # the stress (1 - D) kappa [f_t] falls linearly from 1 at kappa = 1 to 0 at kappa_u
+    soft = (kappa >= 1.0) & (kappa <= k_u)
+    assert np.allclose(((1.0 - d) * kappa)[soft], (k_u - kappa[soft]) / (k_u - 1.0), atol=1e-12)

@@ -170,3 +170,50 @@ def test_instability_stops_with_a_diagnostic():
     with pytest.raises(FloatingPointError, match="slab.*stable estimate"):
         for _ in range(50):
             s.advance(200 * 30.0 * stable)
+
+
+def test_softening_quadruple_dissipates_the_fracture_energy_of_its_band():
+    # One quadruple (nu = 0, so uniaxial strain is uniaxial stress) stretched along x to complete
+    # softening through the CPU kernel: the work of its nodal forces is G_f V / h (crack band,
+    # Bazant & Oh 1983) with h its band width; unloading half-way is elastic at (1 - D) E.
+    from dem_stage.backends import cpu
+    from dem_stage.system import _band_width
+
+    e_mod, f_t, g_f = 2.2e9, 1.0e5, 10.0
+    lam, mu = lame_parameters(e_mod, 0.0)
+    rest = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float) * 0.2
+    vol = np.array([tetra_volume(rest)])
+    h = float(_band_width(rest[None], vol)[0])
+    k_u = 2.0 * g_f * e_mod / (f_t**2 * h)
+    tets = np.arange(4)[None].astype(np.int64)
+    dm_inv = np.linalg.inv(np.stack([rest[1] - rest[0], rest[2] - rest[0], rest[3] - rest[0]],
+                                    1))[None]
+    damage, index = np.zeros(1), np.zeros(1)
+    force, stress = np.zeros((1, 4, 3)), np.zeros((1, 6))
+
+    def forces(strain):
+        x = rest.copy()
+        x[:, 0] *= 1.0 + strain
+        cpu.compute_element_forces(
+            x, np.zeros((4, 3)), tets, np.ones(1, np.uint8), dm_inv, vol, np.full(1, lam),
+            np.full(1, mu), np.zeros(1), np.full(1, f_t), np.full(1, 10 * f_t),
+            np.zeros(1, np.int64), np.full(1, k_u), damage, force, stress, index)
+        return force[0].copy(), x
+
+    eps_u = k_u * f_t / e_mod
+    steps = np.linspace(0.0, 1.05 * eps_u, 20001)
+    work, f_old, x_old = 0.0, *forces(0.0)
+    for s in steps[1:]:
+        f_new, x_new = forces(s)
+        work -= 0.5 * np.sum((f_old + f_new) * (x_new - x_old))  # the force the body exerts on it
+        f_old, x_old = f_new, x_new
+    assert damage[0] == 1.0
+    # 0.5 %: the Green-Lagrange strain is not the engineering strain at eps_u = 1.3e-3
+    assert work == pytest.approx(g_f * vol[0] / h, rel=5e-3)
+    # a fresh quadruple loaded to half the softening branch, then unloaded: secant (1 - D) E
+    damage[0] = 0.0
+    forces(0.5 * eps_u)
+    d_half = damage[0]
+    forces(0.25 * eps_u)
+    assert damage[0] == d_half  # irreversible
+    assert stress[0, 0] == pytest.approx((1.0 - d_half) * e_mod * 0.25 * eps_u, rel=2e-3)
