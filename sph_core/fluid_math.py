@@ -127,7 +127,8 @@ def fourtakas_diffusion_factor(
     flux that lifts particles and bends the pressure profile. Fourtakas et al. (2019) diffuse only
     the dynamic density, the difference minus its hydrostatic part. Here the hydrostatic part is
     evaluated through the Tait EOS around b's pressure: rho_a^H = T(p_b + rho0 g . r_ab), the
-    density a would have in hydrostatic equilibrium with b (T = ``tait_density``). It vanishes to
+    density a would have in hydrostatic equilibrium with b (T = ``tait_density``, evaluated by
+``hydrostatic_density``). It vanishes to
     round-off on the discrete hydrostatic start of this code (rho = T(rho0 g d)); Fourtakas et al.
     linearise it around p = 0 (their rho_ab^H = rho0 [(1 + rho0 g z_ab / B)^(1/7) - 1]), which
     differs by O((p/B)^2) and leaves a residual of order 1e-2 of the hydrostatic difference at
@@ -144,8 +145,31 @@ def fourtakas_diffusion_factor(
     References:
         Fourtakas et al. (2019), doi:10.1016/j.compfluid.2019.06.009.
     """
-    rho_hydro = tait_density(p_b + rho0 * g_dot_r, rho0, b_tait)
+    rho_hydro = hydrostatic_density(rho_b, p_b, rho0 * g_dot_r, rho0, b_tait)
     return 2.0 * (rho_a - rho_hydro) / (r2 + 0.01 * h * h)
+
+
+#: Binomial coefficients of (1 + x)^(1/7) to x^5 (``hydrostatic_density``).
+_SEVENTH_ROOT_SERIES = (1.0 / 7.0, -3.0 / 49.0, 13.0 / 343.0, -65.0 / 2401.0, 351.0 / 16807.0)
+
+
+def hydrostatic_density(rho_b: float, p_b: float, dp: float, rho0: float, b_tait: float) -> float:
+    """Tait density at the pressure p_b + dp: T(p_b + dp) = rho_b (1 + dp / (B + p_b))^(1/7).
+
+    Across one kernel support x = dp / (B + p_b) is about 7 g 2h / c0^2 (below 0.02 for the
+    scenarios here), so the root is its binomial series to x^5 (truncation below 2e-2 x^6, i.e.
+    1e-12 at x = 0.02), a few multiplications instead of a ``pow`` per pair; beyond |x| = 0.05
+    (near cavitation, p_b -> -B) it falls back to the EOS itself.
+
+    Args:
+        rho_b: density [kg/m^3] at the pressure p_b [Pa] (rho_b = T(p_b)).
+        dp: the pressure difference [Pa]; rho0: reference density [kg/m^3]; b_tait: B [Pa].
+    """
+    x = dp / (b_tait + p_b)
+    if x > 0.05 or x < -0.05:
+        return tait_density(p_b + dp, rho0, b_tait)
+    c1, c2, c3, c4, c5 = _SEVENTH_ROOT_SERIES
+    return rho_b * (1.0 + x * (c1 + x * (c2 + x * (c3 + x * (c4 + x * c5)))))
 
 
 #: Sun et al. (2017) anti-clustering term of the shifting law: 1 + R (W_ab / W(dx))^n.

@@ -8,8 +8,27 @@ particles (walls now; moving bodies once the coupling drives their kinematics). 
 3. fluid pressure from the Tait EOS; solid pressure extrapolated from the fluid (Adami 2012);
 4. momentum rate (fluid-fluid and fluid-solid pairs) and the adaptive dt (CFL, viscous, force);
 5. predictor v' = v + a dt, then the velocity-correction interaction with the solids;
-6. continuity rate from the corrected velocities, then density and position update
-   (symplectic Euler for the velocity-density pair), periodic wrap.
+6. continuity rate from the corrected velocities (with the density diffusion, when on), then
+   density and position update (symplectic Euler for the velocity-density pair), periodic wrap;
+7. with ``particle_shifting``, the shift computed from the positions of the step's cell list is
+   added after the drift.
+
+DESIGN note (density regularisation, issue 16): three tools, each a scenario key of ``[sph]``.
+``shepard_interval`` (Shepard filter every N steps, Colagrossi & Landrini 2003) is the default
+(20) of every built-in scenario; ``density_diffusion`` + ``delta_sph`` adds a diffusive term to
+the continuity equation, "molteni" (Molteni & Colagrossi 2009) or "fourtakas" (the
+hydrostatic-consistent form after Fourtakas et al. 2019: only the density difference beyond the
+hydrostatic one is diffused, so a resting column stays at rest and the floor does not lift the
+water; it costs one Tait inversion per pair and no extra pass, where the renormalised-gradient
+form of Antuono et al. 2010/2012 needs one more neighbour pass, for the renormalised density
+gradient and its matrix, and is hydrostatic-consistent only to the accuracy of that gradient); ``particle_shifting`` moves the
+particles by the delta-plus-SPH law (Sun et al. 2017) with the free-surface band shifted
+tangentially (Lind et al. 2012). Defaults keep every scenario's physics as it was: Shepard every
+20 steps, diffusion off, no shifting. ``solitary-wave-2d`` (a long wave over many depths) uses
+the hydrostatic-consistent diffusion without the Shepard filter, which measured the smallest crest
+loss there (tests/validation/solitary_wave/README.md); shifting made the crest loss larger on that
+case (no density correction of the shifted particles, Sun et al.'s ALE terms are not included), so
+it stays off by default everywhere.
 
 With symmetry planes (``SphParameters.mirror_planes``) both families get their mirror ghosts
 before the sort and lose them after the drift (``sph_core.mirror``); between the phases the

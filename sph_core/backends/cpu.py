@@ -31,8 +31,10 @@ morris_viscous_factor = _jit_inline(fluid_math.morris_viscous_factor)
 delta_sph_factor = _jit_inline(fluid_math.delta_sph_factor)
 monaghan_viscous_factor = _jit_inline(fluid_math.monaghan_viscous_factor)
 solid_contact_weight = _jit_inline(fluid_math.solid_contact_weight)
+hydrostatic_density = compile_composite(fluid_math.hydrostatic_density, _jit_inline,
+                                        {"tait_density": tait_density})
 fourtakas_diffusion_factor = compile_composite(fluid_math.fourtakas_diffusion_factor, _jit_inline,
-                                               {"tait_density": tait_density})
+                                               {"hydrostatic_density": hydrostatic_density})
 shifting_pair_weight = _jit_inline(fluid_math.shifting_pair_weight)
 shift_displacement = _jit_inline(fluid_math.shift_displacement)
 pair_acceleration = compile_composite(fluid_math.pair_acceleration, _jit_inline, {
