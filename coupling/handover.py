@@ -497,8 +497,7 @@ def activate_handover(dem: DemSystem, body: int, handover: Handover) -> dict:
     """Set the rigid-motion velocities and remove (or weaken) the failed quadruples.
 
     Runs ``dem.finalize()`` first. With ``residual_strength_fraction`` > 0 the failed quadruples
-    stay bonded and their f_t and f_c are scaled by it (CPU backend; the device arrays of the
-    strengths are fixed at ``finalize``).
+    stay bonded and their f_t and f_c are scaled by it (on either backend).
 
     Args:
         dem: the DEM system holding the body.
@@ -510,9 +509,6 @@ def activate_handover(dem: DemSystem, body: int, handover: Handover) -> dict:
         quadruple counts, ``density_scale``, ``failed_volume_fraction``, ``max_overlap`` (largest
         sphere overlap / radius among the new particles, <= 0: none), ``min_distance_m``, and
         the failure-transfer report (``Handover.transfer``).
-
-    Raises:
-        HandoverError: a residual strength on a device (GPU) DEM system.
     """
     dem.finalize()
     # host copies on a device system (the arrays themselves on the CPU)
@@ -533,12 +529,8 @@ def activate_handover(dem: DemSystem, body: int, handover: Handover) -> dict:
         remove = getattr(dem, "break_quadruples", None) or dem._remove_elements
         remove(broken)
     weak = elements[handover.failed & handover.intact]
-    if weak.size:
-        if dem.on_device:
-            raise HandoverError("hand-over: fem.residual_strength_fraction > 0 needs the cpu "
-                                "DEM backend (per-quadruple strengths are fixed on the device)")
-        dem.element_tensile_strength[weak] *= handover.residual_strength_fraction
-        dem.element_compressive_strength[weak] *= handover.residual_strength_fraction
+    if weak.size:  # host and device arrays alike (``DemSystem.scale_strengths``)
+        dem.scale_strengths(weak, handover.residual_strength_fraction)
         dem.set_ultimate_index()  # kappa_u depends on f_t
     dem.compute_forces()
     mass = float(masses.sum())

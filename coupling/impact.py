@@ -55,17 +55,6 @@ import numpy as np
 QUASI_STATIC_AMPLIFICATION = 1.10
 
 
-def _contact_lists(dem) -> tuple[np.ndarray, np.ndarray]:
-    """(count (n,), partner (n, cap)) of every sphere's current contacts (planes < 0).
-
-    The DEM keeps them as the tangential-history buffers; buffer 0 holds the contacts of the last
-    evaluation (``DemSystem.get_state``).
-    """
-    count, partner, _ = dem._hist[0]
-    k = dem.kernels
-    return np.asarray(k.to_host(count)), np.asarray(k.to_host(partner))
-
-
 def _rotation(q: np.ndarray) -> np.ndarray:
     from dem_stage.system import quaternion_to_matrix
 
@@ -87,41 +76,24 @@ def split_by_striker(dem, body: int, part=None) -> dict[Any, dict[str, Any]]:
         spheres in contact), ``sphere_diameter`` [m], ``relative_velocity`` (3,) mean velocity of
         the striker's contact spheres relative to the struck ones [m/s]. Empty if none.
     """
-    ptr = dem.host("body_sphere_ptr")
-    mine = dem.host("body_sphere")[ptr[body]:ptr[body + 1]]
-    if mine.size == 0:
+    # one row per (struck sphere, partner of another body), compacted on the device on a GPU
+    c = dem.struck_contacts(body)
+    s, p = c["sphere"], c["partner"]
+    if s.size == 0:
         return {}
-    force = dem.host("contact_force")[mine] - dem.host("wall_force")[mine]
-    hit = np.flatnonzero(np.any(force != 0.0, axis=1))
-    if hit.size == 0:
-        return {}
-    spheres, force = mine[hit], force[hit]
-    count, partner = _contact_lists(dem)
-    body_id, radius = dem.host("body_id"), dem.host("radius")
-    position, velocity = dem.host("position"), dem.host("velocity")
-    cap = partner.shape[1]
-    rows = np.repeat(np.arange(spheres.size), cap)
-    cols = np.tile(np.arange(cap), spheres.size)
-    p = partner[spheres][rows, cols]
-    keep = (cols < count[spheres][rows]) & (p >= 0)
-    rows, p = rows[keep], p[keep]
-    keep = body_id[p] != body
-    rows, p = rows[keep], p[keep]
-    if rows.size == 0:
-        return {}
-    s = spheres[rows]
-    d = position[p] - position[s]
+    spheres, rows = np.unique(s, return_inverse=True)  # rows: the struck sphere of each pair
+    d = c["partner_position"] - c["position"]
     dist = np.linalg.norm(d, axis=1)
-    overlap = np.maximum(radius[s] + radius[p] - dist, 0.0)
+    overlap = np.maximum(c["radius"] + c["partner_radius"] - dist, 0.0)
     unit = d / np.maximum(dist, 1e-300)[:, None]
-    point = position[s] + (radius[s] - 0.5 * overlap)[:, None] * unit
-    striker = body_id[p]
+    point = c["position"] + (c["radius"] - 0.5 * overlap)[:, None] * unit
+    striker = dem.host("body_id")[p]
     piece = np.full(p.size, -1, np.int64) if part is None else np.asarray(part)[p]
     # each struck sphere's force shared among its pairs by overlap (equal shares if none)
     weight = np.where(overlap > 0, overlap, 1e-300)
     total = np.bincount(rows, weights=weight, minlength=spheres.size)
     share = weight / total[rows]
-    pair_force = force[rows] * share[:, None]
+    pair_force = c["force"] * share[:, None]
     out = {}
     for b, k in sorted(set(zip(striker.tolist(), piece.tolist(), strict=True))):
         sel = (striker == b) & (piece == k)
@@ -133,8 +105,8 @@ def split_by_striker(dem, body: int, part=None) -> dict[Any, dict[str, Any]]:
             "point": (w[:, None] * point[sel]).sum(axis=0) / w.sum(),
             "pairs": int(sel.sum()),
             "spheres": int(np.unique(rows[sel]).size),
-            "sphere_diameter": float(2.0 * radius[s[sel]].mean()),
-            "relative_velocity": (velocity[p[sel]] - velocity[s[sel]]).mean(axis=0),
+            "sphere_diameter": float(2.0 * c["radius"][sel].mean()),
+            "relative_velocity": (c["partner_velocity"][sel] - c["velocity"][sel]).mean(axis=0),
         }
     return out
 

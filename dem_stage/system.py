@@ -1344,6 +1344,105 @@ class DemSystem:
         self.fracture_events.append((self.time, int(failed.size)))
         self._stale = True
 
+    def struck_contacts(self, body: int) -> dict[str, np.ndarray]:
+        """Sphere contacts of body ``body`` with other bodies' spheres, from the last evaluation.
+
+        One row per (sphere of the body whose contact force less its wall force is not zero,
+        current contact partner of another body), ordered by the sphere's place in the body and
+        the contact's slot in its list. On the GPU a kernel compacts the rows on the device
+        (``collect_struck_contacts``), so the host reads a counter and the k rows rather than
+        the state of every sphere; the rows are the same on both backends.
+
+        Args:
+            body: the body's index.
+
+        Returns:
+            ``sphere``, ``partner`` (k,) sphere indices; ``force`` (k, 3) the sphere's contact
+            force less its wall force [N]; ``position``, ``partner_position`` (k, 3) [m];
+            ``velocity``, ``partner_velocity`` (k, 3) [m/s]; ``radius``, ``partner_radius``
+            (k,) [m].
+        """
+        self.finalize()
+        ptr = self.host("body_sphere_ptr")
+        mine = self.host("body_sphere")[ptr[body]:ptr[body + 1]]
+        count, partner = self._hist[0][0], self._hist[0][1]
+        if self.on_device:
+            rows_int, rows_float = self._collect_struck_contacts(body, mine, count, partner)
+            order = np.lexsort((rows_int[:, 1], rows_int[:, 0]))
+            rows_int, rows_float = rows_int[order], rows_float[order]
+            s, p = rows_int[:, 2], rows_int[:, 3]
+            f = rows_float
+            return {"sphere": s, "partner": p, "force": f[:, 0:3], "position": f[:, 3:6],
+                    "partner_position": f[:, 6:9], "velocity": f[:, 9:12],
+                    "partner_velocity": f[:, 12:15], "radius": f[:, 15],
+                    "partner_radius": f[:, 16]}
+        force = self.contact_force[mine] - self.wall_force[mine]
+        hit = np.flatnonzero(np.any(force != 0.0, axis=1))
+        spheres, force = mine[hit], force[hit]
+        cap = partner.shape[1]
+        rows = np.repeat(np.arange(spheres.size), cap)
+        cols = np.tile(np.arange(cap), spheres.size)
+        p = partner[spheres][rows, cols]
+        keep = (cols < count[spheres][rows]) & (p >= 0)
+        rows, p = rows[keep], p[keep]
+        keep = self.body_id[p] != body
+        rows, p = rows[keep], p[keep]
+        s = spheres[rows]
+        return {"sphere": s, "partner": p, "force": force[rows], "position": self.position[s],
+                "partner_position": self.position[p], "velocity": self.velocity[s],
+                "partner_velocity": self.velocity[p], "radius": self.radius[s],
+                "partner_radius": self.radius[p]}
+
+    def _collect_struck_contacts(self, body: int, mine: np.ndarray, count, partner):
+        """Device rows of ``struck_contacts`` (host copies of the k rows found)."""
+        k = self.kernels
+        cache = getattr(self, "_struck_buffers", None)
+        if cache is None:
+            cache = self._struck_buffers = {"counter": k.zeros(1, np.int64), "spheres": {}}
+        if body not in cache["spheres"]:
+            cache["spheres"][body] = k.to_device(mine)
+        capacity = cache.get("capacity", 64)
+        while True:
+            if cache.get("capacity") != capacity:
+                cache["capacity"] = capacity
+                cache["int"] = k.zeros((capacity, 4), np.int64)
+                cache["float"] = k.zeros((capacity, k.STRUCK_FLOAT_COLUMNS))
+            k.fill_zero(cache["counter"])
+            k.collect_struck_contacts(
+                cache["spheres"][body], body, self.contact_force, self.wall_force, count,
+                partner, self.body_id, self.position, self.velocity, self.radius,
+                cache["counter"], cache["int"], cache["float"])
+            found = int(k.to_host(cache["counter"])[0])
+            if found <= capacity:
+                break
+            capacity = 2 * found
+        if found == 0:
+            return np.zeros((0, 4), np.int64), np.zeros((0, k.STRUCK_FLOAT_COLUMNS))
+        return k.to_host(cache["int"][:found]), k.to_host(cache["float"][:found])
+
+    def scale_strengths(self, elements, fraction: float) -> None:
+        """Multiply f_t and f_c of the quadruples ``elements`` by ``fraction`` (residual strength).
+
+        The strengths are fixed arrays of the kernels: on the GPU the cached host copies and the
+        device arrays are both updated (one upload), so both backends go on with the same values.
+
+        Args:
+            elements: quadruple indices, shape (k,).
+            fraction: factor in [0, 1] [-].
+        """
+        self.finalize()
+        if not 0.0 <= fraction <= 1.0:
+            raise InputError(f"scale_strengths: fraction must be in [0, 1], got {fraction!r}")
+        elements = np.asarray(elements, dtype=np.int64)
+        for name in ("element_tensile_strength", "element_compressive_strength"):
+            values = self.host(name)
+            if self.on_device:
+                values = values.copy()
+            values[elements] *= fraction
+            if self.on_device:
+                self._host_static[name] = values
+                getattr(self, name).copy_to_device(values)
+
     def fragments(self) -> list[Fragment]:
         """Connected components of intact quadruples of every QDEM body (loose particles alone).
 

@@ -254,15 +254,17 @@ class DamageMonitor:
 
         In id order, so that the rows of successive samples are the same particles.
         """
-        s = system.solids.on_host(system.kernels)
+        # the three arrays it needs, not the whole family (on a GPU: host copies every step)
+        all_ids = system.host("solids", "ids")
         b = system.bodies[self.k_caisson]
-        mine = (s.ids >= b.first_id) & (s.ids < b.first_id + b.count)
-        x = s.position[:, mine]
+        mine = (all_ids >= b.first_id) & (all_ids < b.first_id + b.count)
+        x = system.host("solids", "position")[:, mine]
         lo, hi = self.scn.structure.lower_m, self.scn.structure.upper_m
         near = np.minimum(np.minimum(x[0] - lo[0], hi[0] - x[0]), hi[2] - x[2]) < self.dx
-        ids = s.ids[mine][near]
+        ids = all_ids[mine][near]
         order = np.argsort(ids, kind="stable")
-        return ids[order], x[:, near].T[order], s.pressure[mine][near][order]
+        pressure = system.host("solids", "pressure")
+        return ids[order], x[:, near].T[order], pressure[mine][near][order]
 
     def _sample_load(self, system) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Add this step's wetted pressures to the load average: (points, raw, averaged load).

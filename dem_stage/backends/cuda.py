@@ -1111,6 +1111,74 @@ def note_failure(alive, damage, step: int, first_failure) -> None:
             alive, damage, step, first_failure)
 
 
+#: columns of the float rows of ``collect_struck_contacts``
+STRUCK_FLOAT_COLUMNS = 17
+
+
+@cuda.jit
+def _struck_contacts_kernel(spheres, body, contact_force, wall_force, count, partner, body_id,
+                            position, velocity, radius, counter, rows_int, rows_float):
+    i = cuda.grid(1)
+    if i >= spheres.shape[0]:
+        return
+    s = spheres[i]
+    f0 = contact_force[s, 0] - wall_force[s, 0]
+    f1 = contact_force[s, 1] - wall_force[s, 1]
+    f2 = contact_force[s, 2] - wall_force[s, 2]
+    if f0 == 0.0 and f1 == 0.0 and f2 == 0.0:
+        return
+    for slot in range(count[s]):
+        p = partner[s, slot]
+        if p < 0 or body_id[p] == body:
+            continue
+        k = cuda.atomic.add(counter, 0, 1)
+        if k >= rows_int.shape[0]:
+            continue  # the host sees counter > capacity, grows the buffers and asks again
+        rows_int[k, 0] = i
+        rows_int[k, 1] = slot
+        rows_int[k, 2] = s
+        rows_int[k, 3] = p
+        rows_float[k, 0] = f0
+        rows_float[k, 1] = f1
+        rows_float[k, 2] = f2
+        for a in range(3):
+            rows_float[k, 3 + a] = position[s, a]
+            rows_float[k, 6 + a] = position[p, a]
+            rows_float[k, 9 + a] = velocity[s, a]
+            rows_float[k, 12 + a] = velocity[p, a]
+        rows_float[k, 15] = radius[s]
+        rows_float[k, 16] = radius[p]
+
+
+def collect_struck_contacts(spheres, body: int, contact_force, wall_force, count, partner,
+                            body_id, position, velocity, radius, counter, rows_int,
+                            rows_float) -> None:
+    """Compact the contacts of one body's spheres with other bodies' spheres into row buffers.
+
+    The impact bookkeeping (``coupling.impact``) needs, after every fluid step, the few sphere
+    pairs in contact on a struck body, not the whole sphere state: one thread per sphere of the
+    body appends a row per contact partner of another body (for spheres whose contact force less
+    their wall force is not zero), so the host reads a counter and k rows. Rows land in atomic
+    order; the host sorts them by (place in ``spheres``, slot), the order of the CPU path.
+
+    Args:
+        spheres: the body's sphere indices, shape (m,).
+        body: its body index.
+        contact_force, wall_force: (n, 3) [N] of the last contact evaluation.
+        count, partner: the contact lists of that evaluation, (n,) and (n, cap) (planes < 0).
+        body_id: (n,). position: (n, 3) [m]. velocity: (n, 3) [m/s]. radius: (n,) [m].
+        counter: in/out (1,) int64, zeroed by the caller; ends as the number of rows found.
+        rows_int: out (capacity, 4) int64: place in ``spheres``, slot, sphere, partner.
+        rows_float: out (capacity, 17): the sphere's contact force less its wall force (3) [N],
+            position of sphere and partner (3 + 3) [m], their velocities (3 + 3) [m/s], their
+            radii (1 + 1) [m].
+    """
+    if spheres.shape[0]:
+        _struck_contacts_kernel[_blocks(spheres.shape[0]), THREADS_PER_BLOCK](
+            spheres, body, contact_force, wall_force, count, partner, body_id, position,
+            velocity, radius, counter, rows_int, rows_float)
+
+
 # ---- array management (the CPU backend has the same names) ----------------------------------------
 
 def to_device(array: np.ndarray, dtype=None):
