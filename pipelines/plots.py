@@ -292,10 +292,10 @@ WALL_COLOUR, OBSTACLE_COLOUR = "0.72", "0.45"
 BODY_COLOURS = ("tab:red", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
                 "tab:cyan", "tab:green")
 #: fragments of a broken structure (label k >= 1 of ``particles.h5`` ``fragment``), heaviest
-#: first, cycling; loose particles (label 0) in ``LOOSE_COLOUR``
-FRAGMENT_COLOURS = ("#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b",
-                    "#e377c2", "#bcbd22", "#17becf")
-LOOSE_COLOUR = "0.15"
+#: first, cycling; loose particles (label 0) in ``LOOSE_COLOUR``, a family of their own
+FRAGMENT_COLOURS = ("#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02",
+                    "#a6761d")  # matplotlib's Dark2: none of them a body colour
+LOOSE_COLOUR = "#3f007d"  # dark purple (not a grey: the axes and text are black)
 #: fragments named in the legend; the lighter ones share one entry
 LEGEND_FRAGMENTS = 6
 
@@ -357,12 +357,11 @@ def write_particle_views(scn: Scenario, out_dir: Path,
     Fluid by speed (2nd-98th percentile colour range), tank walls light grey, obstacles dark
     grey, each body its own colour (labelled from its start geometry, followed through the
     snapshots by particle id); the particles of a broken structure by their ``fragment`` label
-    (``particles.h5``), each fragment its own colour and the loose particles dark grey. 2-D runs
+    (``particles.h5``), each fragment its own colour and the loose particles dark purple. 2-D runs
     have the side view only. Files: ``plots/particles_top.png`` and ``plots/particles_side.png``
     for the last snapshot, ``..._t<time>.png`` for each of ``times`` [s] (nearest snapshot).
     """
     import h5py
-    import numpy as np
 
     path = out_dir / "particles.h5"
     if not path.exists():
@@ -373,29 +372,115 @@ def write_particle_views(scn: Scenario, out_dir: Path,
     with h5py.File(path) as f:
         if "fluid" not in f or not len(f["fluid"]):
             return []
-        moving = "solid_moving" in f and len(f["solid_moving"])
-        if moving:
-            first = f["solid_moving"][sorted(f["solid_moving"].keys())[0]]
-        else:
-            first = f["solid"] if "solid" in f else None
-        start = first["position"][:] if first is not None else np.zeros((0, 3))
-        start_ids = first["id"][:] if first is not None else np.zeros(0, np.int64)
-        labels, names = solid_families(scn, start)
-        label_of = dict(zip(start_ids.tolist(), labels.tolist(), strict=True))
-        for key in _snapshot_keys(f, times):
-            g = f["fluid"][key]
-            pos, speed = g["position"][:], np.linalg.norm(g["velocity"][:], axis=1)
-            t = float(g.attrs["time_s"])
-            sg = f["solid_moving"][key] if moving and key in f["solid_moving"] else first
-            spos = sg["position"][:] if sg is not None else np.zeros((0, 3))
-            slab = (np.array([label_of.get(i, -1) for i in sg["id"][:].tolist()], np.int64)
-                    if sg is not None else np.zeros(0, np.int64))
-            frag = sg["fragment"][:] if sg is not None and "fragment" in sg else None
+        names, frames = _snapshot_frames(scn, f, _snapshot_keys(f, times))
+        for t, pos, speed, spos, slab, frag in frames:
             suffix = "" if not times else f"_t{t:g}"
             for view, h, v in views:
                 fig = _particle_view(scn, pos, speed, spos, slab, names, h, v, t, view, frag)
-                written.append(save_figure(fig, _plot_dir(out_dir) / f"particles_{view}{suffix}.png"))
+                name = f"particles_{view}{suffix}.png"
+                written.append(save_figure(fig, _plot_dir(out_dir) / name))
     return written
+
+
+def _snapshot_frames(scn: Scenario, f, keys: list[str]):
+    """``(names, frames)``: the solid family names and, per snapshot key, ``(t, fluid position,
+    fluid speed, solid position, solid family label, fragment label or None)``.
+
+    Solid families come from the start geometry (``solid_families`` of the first snapshot's
+    solids), followed by particle id.
+    """
+    import numpy as np
+
+    moving = "solid_moving" in f and len(f["solid_moving"])
+    if "solid" in f:  # written once, at the first snapshot (the solids did not move yet)
+        first = f["solid"]
+    elif moving:
+        first = f["solid_moving"][sorted(f["solid_moving"].keys())[0]]
+    else:
+        first = None
+    start = first["position"][:] if first is not None else np.zeros((0, 3))
+    start_ids = first["id"][:] if first is not None else np.zeros(0, np.int64)
+    labels, names = solid_families(scn, start)
+    label_of = dict(zip(start_ids.tolist(), labels.tolist(), strict=True))
+    frames = []
+    for key in keys:
+        g = f["fluid"][key]
+        pos, speed = g["position"][:], np.linalg.norm(g["velocity"][:], axis=1)
+        sg = f["solid_moving"][key] if moving and key in f["solid_moving"] else first
+        spos = sg["position"][:] if sg is not None else np.zeros((0, 3))
+        slab = (np.array([label_of.get(i, -1) for i in sg["id"][:].tolist()], np.int64)
+                if sg is not None else np.zeros(0, np.int64))
+        frag = sg["fragment"][:] if sg is not None and "fragment" in sg else None
+        frames.append((float(g.attrs["time_s"]), pos, speed, spos, slab, frag))
+    return names, frames
+
+
+def chain_times(damage: dict) -> tuple[float, float, float] | None:
+    """Times [s] of the three pictures of the chain of destruction from ``damage.json``.
+
+    Before the failure (0.2 s before the hand-over, or 0), at the failure (the hand-over) and
+    after the impact (0.1 s after the end of the first impact of the structure's pieces on a
+    struck body, else the run's end); None without a hand-over.
+    """
+    ho = damage.get("handover")
+    if not ho:
+        return None
+    t_fail = float(ho["time_s"])
+    hits = [i for i in damage.get("impacts", []) if i["start_s"] >= t_fail]
+    t_end = float(damage.get("time_s", t_fail))
+    after = min(t_end, min((i["end_s"] for i in hits), default=t_end) + 0.1)
+    return max(0.0, t_fail - 0.2), t_fail, after
+
+
+def write_chain_figure(scn: Scenario, out_dir: Path,
+                       times: list[float] | None = None) -> Path | None:
+    """``plots/chain.png``: side views of the run at three moments, fragments coloured.
+
+    Default moments from ``damage.json`` (``chain_times``: before the failure, at the
+    hand-over, after the first impact), each the nearest snapshot of ``particles.h5`` (at or
+    after the hand-over for the second); one panel per moment, as ``write_particle_views``
+    draws it (fluid by speed, each fragment of the broken structure its own colour, loose
+    particles dark purple). None if the run has no snapshots or no hand-over and no ``times``.
+    """
+    import json
+
+    import h5py
+    import numpy as np
+
+    path = out_dir / "particles.h5"
+    if not path.exists():
+        return None
+    captions = ["before the failure", "at the failure (hand-over)", "after the impact"]
+    if times is None:
+        damage = out_dir / "damage.json"
+        at = chain_times(json.loads(damage.read_text())) if damage.exists() else None
+        if at is None:
+            return None
+        times = list(at)
+    else:
+        captions = [f"t = {t:g} s" for t in times]
+    with h5py.File(path) as f:
+        if "fluid" not in f or not len(f["fluid"]):
+            return None
+        keys = sorted(f["fluid"].keys())
+        at = np.array([float(f["fluid"][k].attrs["time_s"]) for k in keys])
+        chosen = []
+        for k, t in enumerate(times):
+            if k == 1 and len(times) == 3 and captions[1].startswith("at the"):
+                later = np.flatnonzero(at >= t - 1e-9)  # the first snapshot of the broken wall
+                i = int(later[0]) if later.size else len(keys) - 1
+            else:
+                i = int(np.argmin(np.abs(at - t)))
+            chosen.append(keys[i])
+        names, frames = _snapshot_frames(scn, f, chosen)
+    vertical = scn.vertical_axis
+    fig, axes = plt.subplots(len(frames), 1, figsize=(9.0, 3.1 * len(frames)), squeeze=False)
+    for ax, caption, (t, pos, speed, spos, slab, frag) in zip(axes[:, 0], captions, frames,
+                                                              strict=True):
+        _particle_view(scn, pos, speed, spos, slab, names, 0, vertical, t, "side", frag, ax=ax)
+        ax.set_title(f"{scn.name}: {caption}, t = {t:.2f} s (side view)", fontsize=9)
+    fig.tight_layout()
+    return save_figure(fig, _plot_dir(out_dir) / "chain.png")
 
 
 def _draw_fragments(ax, spos, fragment, h, v, size) -> None:
