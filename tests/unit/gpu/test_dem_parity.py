@@ -108,10 +108,21 @@ def test_contact_step_parity(recorded):
 
 
 def test_qdem_element_step_parity(recorded):
-    """Quadruple forces, stresses, failure indices and the per-particle gather agree."""
-    cpu_args, gpu_args = _replay("compute_element_forces", recorded["compute_element_forces"])
-    for k, name in ((12, "element_force"), (13, "element_stress"), (14, "failure")):
+    """Quadruple forces, stresses, failure indices, damage and the per-particle gather agree,
+    brittle as recorded and softening (kappa_u = 1.5, from a damage already reached)."""
+    args = recorded["compute_element_forces"]
+    cpu_args, gpu_args = _replay("compute_element_forces", args)
+    for k, name in ((14, "element_force"), (15, "element_stress"), (16, "failure")):
         assert np.abs(cpu_args[k]).max() > 0, name
+        assert relative_difference(cpu_args[k], gpu_args[k]) <= TOL, name
+    np.testing.assert_array_equal(cpu_args[13], gpu_args[13])  # damage: 0 or 1 (brittle)
+    soft = list(args)
+    soft[12] = np.full_like(args[12], 1.5)  # ultimate index kappa_u
+    soft[13] = np.where(np.arange(args[13].size) % 3 == 0, 0.2, 0.0)  # damage so far
+    cpu_args, gpu_args = _replay("compute_element_forces", tuple(soft))
+    softened = (cpu_args[13] > 0.0) & (cpu_args[13] < 1.0)
+    assert softened.any() and np.all(cpu_args[13] >= soft[13])
+    for k, name in ((13, "damage"), (14, "element_force"), (15, "element_stress")):
         assert relative_difference(cpu_args[k], gpu_args[k]) <= TOL, name
     cpu_args, gpu_args = _replay("gather_particle_forces", recorded["gather_particle_forces"])
     assert relative_difference(cpu_args[7], gpu_args[7]) <= TOL
