@@ -506,6 +506,10 @@ class DamageMonitor:
         root = fragment_labels(tets, alive, ids.size)
         labels[ids] = root
         roots, inv = np.unique(root, return_inverse=True)
+        key = (id(dem), len(dem.fracture_events))  # pieces change only when quadruples fail
+        cached = getattr(self, "_parts_cache", None)
+        if cached is not None and cached[0] == key:
+            return cached[1], cached[2]
         mass = np.bincount(inv, weights=dem.host("mass")[ids])
         count = np.bincount(inv)
         quads = np.bincount(inv[tets[alive == 1][:, 0]], minlength=roots.size)
@@ -523,6 +527,7 @@ class DamageMonitor:
         speed = np.linalg.norm(vel, axis=1)[inv]
         np.maximum(self._peak_speed, speed, out=self._peak_speed)
 
+        self._parts_cache = (key, labels, parts)
     # ---- checkpoints ---------------------------------------------------------------------------
     _META = ("removed", "checks", "handover", "failed_volume_m3", "failed_volume_fraction",
              "motion")

@@ -118,8 +118,8 @@ def test_c30_wall_stays_intact(runs):
         [c["peak_raw_pressure_pa"] for c in runs["masonry"]["fem_checks"]], rel=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason="the QDEM wall breaks up into loose particles at dx = "
-                   "0.2 m (README.md, known limits)")
+@pytest.mark.xfail(strict=True, reason="measured: 0 fragments, all 176 particles loose at 2 s "
+                   "(G_f = 10 J/m^2; README.md, known limits)")
 def test_fragments_of_issue_14(runs):
     """At least 3 fragments of at least 5 % of the mass each; one moved by the wall's height."""
     data = runs["masonry"]
