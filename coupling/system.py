@@ -516,6 +516,31 @@ class CoupledSystem:
         """(nb, 3) torque of the fluid about every body's reference point [N m] (GPU: a copy)."""
         return self.sph.kernels.to_host(self._device["body_torque"])
 
+    def body_particle_values(self, k: int, name: str) -> np.ndarray:
+        """Field ``name`` of body ``k``'s solid particles in id order, as a host array.
+
+        Shape (rows, count) for a (rows, ns) field such as ``position`` [m], (count,) for a
+        (ns,) field such as ``pressure`` [Pa]. The field is scattered into id order by the
+        coupling kernel (``scatter_by_id``) and only the body's slice is copied: on a GPU a
+        structure's values every step cost its own particles' transfer, not all solids'.
+
+        Args:
+            k: body index. name: a ``ParticleSet`` field of the solid particles.
+        """
+        values = getattr(self.sph.solids, name)
+        rows = values.reshape(1, values.shape[0]) if values.ndim == 1 else values
+        key = (rows.shape[0], np.dtype(rows.dtype).str)
+        buffers = self.__dict__.setdefault("_by_id_buffers", {})
+        if key not in buffers or buffers[key].shape[1] != rows.shape[1]:
+            buffers[key] = self.sph.kernels.zeros(rows.shape, rows.dtype)
+        out = buffers[key]
+        self.coupling_kernels.scatter_by_id(self.sph.solids.ids, self.id0, rows, out)
+        lo, n = int(self.body_first[k]), int(self.body_count[k])
+        k_host = self.sph.kernels.to_host
+        part = np.stack([np.array(k_host(out[r, lo:lo + n]), copy=True)
+                         for r in range(rows.shape[0])])
+        return part[0] if values.ndim == 1 else part
+
     def body_centers(self) -> np.ndarray:
         """(nb, 3) current reference point of every body [m] (DEM: centre of mass)."""
         c = self.body_center + self.body_disp

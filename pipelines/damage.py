@@ -210,7 +210,7 @@ class DamageMonitor:
     # ---- every step ----------------------------------------------------------------------------
     def after_step(self, system):
         """Sink, then (every N steps) the FEM check and a possible hand-over; returns the system."""
-        if self.sink_x is not None:
+        if self.sink_x is not None and self._past_sink(system):
             keep = system.host("fluid", "position")[0] <= self.sink_x
             if not keep.all():
                 self.removed += int(keep.size - keep.sum())
@@ -233,6 +233,16 @@ class DamageMonitor:
                 self._sample_fragments(system)
         return system
 
+    def _past_sink(self, system) -> bool:
+        """Whether a fluid particle is past ``sink_x`` (or not finite): a count on the system's
+        backend, so a GPU returns one integer a step, not the fluid positions."""
+        from coupling.system import load_backend
+
+        position = system.fluid.position
+        if position.dtype != np.float64:  # a float32 fluid: the host test (one kernel signature)
+            return not bool(np.all(system.host("fluid", "position")[0] <= self.sink_x))
+        return load_backend(system.backend).count_beyond(position, 0, float(self.sink_x)) > 0
+
     def _track(self, system) -> dict[str, Any]:
         """Peak horizontal displacement [m] and peak |tilt| [deg] of the free caisson so far."""
         from pipelines.coupled_case import tilt_deg
@@ -254,17 +264,14 @@ class DamageMonitor:
 
         In id order, so that the rows of successive samples are the same particles.
         """
-        # the three arrays it needs, not the whole family (on a GPU: host copies every step)
-        all_ids = system.host("solids", "ids")
+        # the structure's own particles in id order (on a GPU only they come back every step)
         b = system.bodies[self.k_caisson]
-        mine = (all_ids >= b.first_id) & (all_ids < b.first_id + b.count)
-        x = system.host("solids", "position")[:, mine]
+        ids = np.arange(b.first_id, b.first_id + b.count, dtype=np.int64)
+        x = system.body_particle_values(self.k_caisson, "position")
+        pressure = system.body_particle_values(self.k_caisson, "pressure")
         lo, hi = self.scn.structure.lower_m, self.scn.structure.upper_m
         near = np.minimum(np.minimum(x[0] - lo[0], hi[0] - x[0]), hi[2] - x[2]) < self.dx
-        ids = all_ids[mine][near]
-        order = np.argsort(ids, kind="stable")
-        pressure = system.host("solids", "pressure")
-        return ids[order], x[:, near].T[order], pressure[mine][near][order]
+        return ids[near], np.ascontiguousarray(x[:, near].T), pressure[near]
 
     def _sample_load(self, system) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Add this step's wetted pressures to the load average: (points, raw, averaged load).
@@ -499,6 +506,10 @@ class DamageMonitor:
         labels = np.full(n, -1, np.int64)
         if self._dem_body < 0 or dem is not getattr(self, "_dem", None):
             return labels, {}
+        key = (id(dem), len(dem.fracture_events))  # pieces change only when quadruples fail
+        cached = getattr(self, "_parts_cache", None)
+        if cached is not None and cached[0] == key:
+            return cached[1], cached[2]
         ids = np.flatnonzero(dem.host("body_id") == self._dem_body)
         elems = dem.host("element_body") == self._dem_body
         tets = dem.host("tetrahedra")[elems] - ids[0]
@@ -506,10 +517,6 @@ class DamageMonitor:
         root = fragment_labels(tets, alive, ids.size)
         labels[ids] = root
         roots, inv = np.unique(root, return_inverse=True)
-        key = (id(dem), len(dem.fracture_events))  # pieces change only when quadruples fail
-        cached = getattr(self, "_parts_cache", None)
-        if cached is not None and cached[0] == key:
-            return cached[1], cached[2]
         mass = np.bincount(inv, weights=dem.host("mass")[ids])
         count = np.bincount(inv)
         quads = np.bincount(inv[tets[alive == 1][:, 0]], minlength=roots.size)
@@ -520,6 +527,7 @@ class DamageMonitor:
             "kind": "fragment" if quads[k] > 0 else "loose particle", "rank": int(rank[k]),
             "mass_kg": float(mass[k]), "particles": int(count[k])}
             for k, r in enumerate(roots.tolist())}
+        self._parts_cache = (key, labels, parts)
         return labels, parts
 
     def _sample_fragments(self, system) -> None:
@@ -527,7 +535,6 @@ class DamageMonitor:
         speed = np.linalg.norm(vel, axis=1)[inv]
         np.maximum(self._peak_speed, speed, out=self._peak_speed)
 
-        self._parts_cache = (key, labels, parts)
     # ---- checkpoints ---------------------------------------------------------------------------
     _META = ("removed", "checks", "handover", "failed_volume_m3", "failed_volume_fraction",
              "motion")

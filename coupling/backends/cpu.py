@@ -100,6 +100,20 @@ def scatter_by_id(ids, id0, slot_values, out):
 
 
 @njit(parallel=True, cache=True)
+def count_beyond(position, axis, limit):
+    """Number of particles whose ``position[axis]`` is not <= ``limit`` (past it, or NaN).
+
+    Args:
+        position: (3, n) [m]. axis: 0, 1 or 2. limit: [m].
+    """
+    count = 0
+    for i in prange(position.shape[1]):
+        if not position[axis, i] <= limit:
+            count += 1
+    return count
+
+
+@njit(parallel=True, cache=True)
 def reduce_body_loads(
     body_first, body_count, force_by_id, position_by_id, body_center, box_len, periodic,
     force, torque,

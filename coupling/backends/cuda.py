@@ -2,16 +2,18 @@
 
 Thread ``s`` (a solid slot), ``i`` (a local id) or ``b`` (a body) writes only what it owns, and
 per-body sums run over the body's contiguous id range in id order, exactly as the CPU loops, so
-float64 results agree with the CPU backend to round-off. No atomics. The no-slip wall velocity is
-part of ``sph_core`` (both backends). The leak check (``count_inside_bodies``) is an output and
-runs on host copies with the CPU kernel. ``compute_body_centers`` has no CPU twin: the CPU system
-forms the (nb, 3) reference points in Python, the GPU one keeps them on the device.
+float64 results agree with the CPU backend to round-off. No float atomics (``count_beyond``
+counts with integer ones: an exact count). The no-slip wall velocity is part of ``sph_core``
+(both backends). The leak check (``count_inside_bodies``) is an output and runs on host copies
+with the CPU kernel. ``compute_body_centers`` has no CPU twin: the CPU system forms the (nb, 3)
+reference points in Python, the GPU one keeps them on the device.
 
 Importing this module imports ``numba.cuda``; the CPU path never imports it.
 """
 
 from __future__ import annotations
 
+import numpy as np
 from numba import cuda
 
 from coupling import coupling_math
@@ -143,6 +145,36 @@ def scatter_by_id(ids, id0, slot_values, out) -> None:
     ns = ids.shape[0]
     if ns:
         _scatter_by_id_kernel[_blocks(ns), THREADS_PER_BLOCK](ids, int(id0), slot_values, out)
+
+
+@cuda.jit
+def _count_beyond_kernel(position, axis, limit, counter):
+    i = cuda.grid(1)
+    if i < position.shape[1] and not position[axis, i] <= limit:
+        cuda.atomic.add(counter, 0, 1)
+
+
+_counter = []  # one device integer, allocated on first use
+
+
+def count_beyond(position, axis, limit) -> int:
+    """Number of particles whose ``position[axis]`` is not <= ``limit`` (past it, or NaN).
+
+    An integer count (atomic adds, the same on every run): one number comes back to the host
+    instead of the positions (the damage monitor's outflow sink asks every step).
+
+    Args:
+        position: (3, n) device array [m]. axis: 0, 1 or 2. limit: [m].
+    """
+    n = position.shape[1]
+    if n == 0:
+        return 0
+    if not _counter:
+        _counter.append(cuda.to_device(np.zeros(1, dtype=np.int64)))
+    counter = _counter[0]
+    counter.copy_to_device(np.zeros(1, dtype=np.int64))
+    _count_beyond_kernel[_blocks(n), THREADS_PER_BLOCK](position, axis, limit, counter)
+    return int(counter.copy_to_host()[0])
 
 
 @cuda.jit

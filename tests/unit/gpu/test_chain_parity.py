@@ -137,6 +137,15 @@ def test_chain_agrees_across_handover_and_fracture(runs):
     assert [t for t, _ in events_gpu] == pytest.approx([t for t, _ in events_cpu], rel=TOL)
     broken = sum(n for _, n in events_cpu)
     assert broken > rep_cpu["quadruples_removed"]
+
+    # the outflow sink's test on the device (one integer back): the fluid past x = 0.2 m
+    from coupling.system import load_backend
+
+    x_cpu = by_id(cpu, "fluid", "position")[0]
+    past = int(np.sum(x_cpu > 0.2))
+    assert past > 0
+    assert load_backend("cuda").count_beyond(gpu.sph.fluid.position, 0, 0.2) == past
+    assert load_backend("cpu").count_beyond(cpu.sph.fluid.position, 0, 0.2) == past
     assert math.isclose(cpu.dem.host("mass").sum(), gpu.dem.host("mass").sum(), rel_tol=1e-15)
 
 
