@@ -56,7 +56,7 @@ if [ "$MODE" = "chain" ]; then
   RUN_DIR=/tmp/seawall-collapse-gpu
   rm -rf "$RUN_DIR"
   python3 -c "import sys; from pipelines.cli import main; sys.exit(main())" run \
-    seawall-collapse-gpu --backend cuda --out "$RUN_DIR" --t-end "${T_END:-0.5}" --quiet
+    seawall-collapse-gpu --backend cuda --out "$RUN_DIR" --t-end "${T_END:-0.5}" --quiet --no-pictures
   python3 bench/pipeline.py --run-dir "$RUN_DIR" | tee "$RUN_DIR/split.txt"
   python3 - "$RUN_DIR" <<'PY'
 import json, sys

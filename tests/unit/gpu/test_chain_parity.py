@@ -205,3 +205,39 @@ def test_impact_record_reduced_on_the_device():
     # at most 1 / sqrt(1 - (pi/6)^2 / 4) = 1.036 of the exact one
     peak = STRIKER_SPEED * math.sqrt(K_N * STRIKER_MASS)
     assert 0.966 * peak < imp_cpu["peak_force_magnitude_n"] < 1.036 * peak
+
+
+def test_residual_strength_on_the_device():
+    """``fem.residual_strength_fraction`` on cuda: the hand-over scales f_t and f_c of failed
+    quadruples (``DemSystem.scale_strengths``) and kappa_u follows; the kernels' device arrays
+    and the host copies hold the same values as the CPU system's."""
+    from dem_stage import ContactModel, DemSystem, FailureCriterion, box_lattice
+
+    out = {}
+    for backend in ("cpu", "cuda"):
+        dem = DemSystem(ContactModel(law="hertz", restitution=0.5, friction=0.5,
+                                     reference_speed=1.0), gravity=(0.0, 0.0, -9.81),
+                        backend=backend)
+        lattice = box_lattice([0.0, 0.0, 0.05], [0.1, 0.1, 0.15], 0.05)
+        dem.add_qdem_body(lattice, density=2000.0, youngs_modulus=1e6, poisson_ratio=0.2,
+                          failure=FailureCriterion("mohr_coulomb", 30.0, 600.0, 5.0),
+                          name="block")
+        dem.finalize()
+        before = np.array(dem.host("element_tensile_strength"), copy=True)
+        kappa_before = np.array(dem.host("element_ultimate_index"), copy=True)
+        dem.scale_strengths([0, 2], 0.25)
+        dem.set_ultimate_index()
+        names = ("element_tensile_strength", "element_compressive_strength",
+                 "element_ultimate_index")
+        out[backend] = {n: np.array(dem.host(n), copy=True) for n in names}
+        kernel_side = {n: dem.kernels.to_host(getattr(dem, n)) for n in names}
+        for n in names:  # what the kernels read is the host copy
+            np.testing.assert_array_equal(kernel_side[n], out[backend][n])
+        assert out[backend]["element_tensile_strength"][0] == 0.25 * before[0]
+        assert out[backend]["element_tensile_strength"][1] == before[1]
+        # kappa_u = 2 G_f E / (f_t^2 h): 16 times larger where f_t was scaled by 1/4
+        kappa = out[backend]["element_ultimate_index"]
+        assert kappa[0] == pytest.approx(16.0 * kappa_before[0], rel=1e-12)
+        assert kappa[1] == kappa_before[1]
+    for n, values in out["cpu"].items():
+        np.testing.assert_array_equal(out["cuda"][n], values)
