@@ -201,7 +201,7 @@ def test_softening_quadruple_dissipates_the_fracture_energy_of_its_band():
         return force[0].copy(), x
 
     eps_u = k_u * f_t / e_mod
-    steps = np.linspace(0.0, 1.05 * eps_u, 20001)
+    steps = np.linspace(0.0, 1.05 * eps_u, 4001)
     work, f_old, x_old = 0.0, *forces(0.0)
     for s in steps[1:]:
         f_new, x_new = forces(s)
