@@ -72,6 +72,9 @@ _STATE = (
     "_max_overlap_partner", "wall_force", "body_contact_force", "body_wall_force",
     "body_contact_peak", "body_contact_peak_run", "body_contact_peak_time",
 )
+#: GPU: sub-steps per pass for the rest of an advance in which a quadruple failed
+#: (``DemSystem._advance_device``).
+FRACTURE_PASS_SUBSTEPS = 4
 # Restored when a GPU advance is repeated after a contact-list overflow.
 #: Fields of the device status array (``kernels.sphere_status``) that the host reads.
 STATUS_NON_FINITE = 7
@@ -1257,18 +1260,22 @@ class DemSystem:
         advance repeated from a device snapshot; when a quadruple failed in sub-step k, the
         snapshot is restored, the first k + 1 sub-steps are replayed, the failed quadruples
         removed and the rest of the interval advanced the same way. The result is that of the
-        CPU backend, which stops its compiled loop at the same sub-step; fracture is rare, so
-        the replays cost little.
+        CPU backend, which stops its compiled loop at the same sub-step. A pass that finds a
+        failure wastes the sub-steps after it; once a quadruple has failed in an advance, the
+        rest of it runs in passes of at most ``FRACTURE_PASS_SUBSTEPS`` sub-steps (a status
+        read-back each), so a body that goes on breaking costs a few sub-steps per failure, not
+        the rest of the advance each time. Intact bodies read back once per advance.
         """
         k = self.kernels
         remaining = n_sub
+        pass_length = n_sub
         while remaining > 0:
             if self._stale:
                 self._refresh_after_fracture()
             saved = {name: k.copy(getattr(self, name)) for name in _SNAPSHOT}
             saved_hist = [[k.copy(a) for a in pair] for pair in self._hist]
             t0, steps0 = self.time, self.steps
-            run = remaining
+            run = min(remaining, pass_length)
             while True:
                 k.fill_zero(self._overflow_seen)
                 self._first_failure.copy_to_device(self._no_failure)
@@ -1297,6 +1304,7 @@ class DemSystem:
                 alive = self.host("element_alive")
                 self._remove_elements(np.flatnonzero(
                     (alive == 1) & (self.host("element_damage") >= 1.0)))
+                pass_length = FRACTURE_PASS_SUBSTEPS
         self._grid_from_status()
         k.fill_zero(self.external_force)
         self._assemble_loads()

@@ -8,19 +8,21 @@ the FEM check of the wall under the SPH pressure and its self-weight finds faile
 the hand-over replaces the wall by a QDEM body (``DamageMonitor._qdem_system``) with the
 quadruples that overlap them removed; on "cuda" it builds device systems (``DemSystem``,
 ``FluidSystem``, ``CoupledSystem``). Step 2: the water and the wall's weight load the QDEM body,
-and more quadruples fail inside the DEM sub-steps, found on the device (one status read-back per
-advance, the failed quadruples read back only then).
+and more quadruples fail at three of the six DEM sub-steps of its advance, found on the device
+(one status read-back per pass, the failed quadruples read back only then): the first failure
+inside the advance is replayed from the device snapshot, and the rest of the advance runs in
+passes of ``FRACTURE_PASS_SUBSTEPS`` sub-steps (set to 1 here, so that the shortened passes run).
 
 Tolerance 1e-10 relative on float64 (issue 14, acceptance 5): the two backends differ only by
 the order of floating-point sums (the SPH steps alone differ by ~1e-15 relative; a few steps and
 the DEM sub-steps multiply that by at most a few hundred). The discrete outcomes (failed FEM
 cells, removed quadruples, the quadruples of each fracture event) must be equal.
 
-Material (not a real one, chosen so the chain happens within two steps at 4 DEM sub-steps a
-step): E = 0.5 GPa, f_t = 100 Pa, f_c = 2 kPa, far below the stresses of the wall's own weight
-(7.5 kPa at its base) and of the water, so the first FEM check fails 86 cells (Mohr-Coulomb in
-all, Rankine in half of them) and the hand-over removes 12 quadruples; the QDEM takes the same
-criterion and strengths from the FEM material.
+Material (not a real one, chosen so the chain happens within two steps at 6 DEM sub-steps a
+step): E = 0.7 GPa, f_t = 80 Pa, f_c = 1.6 kPa, far below the stresses of the wall's own weight
+(7.5 kPa at its base) and of the water, so the first FEM check fails 120 cells (Mohr-Coulomb in
+all, Rankine in 75) and the hand-over removes 22 quadruples; the QDEM takes the same criterion
+and strengths from the FEM material.
 """
 
 from __future__ import annotations
@@ -58,10 +60,10 @@ kind = "wall"
 lower_m = [0.3, 0.0, 0.0]
 upper_m = [0.7, 0.8, 0.4]
 density_kg_m3 = 1900.0
-youngs_modulus_pa = 5.0e8
+youngs_modulus_pa = 7.0e8
 poisson_ratio = 0.2
-tensile_strength_pa = 100.0
-compressive_strength_pa = 2000.0
+tensile_strength_pa = 80.0
+compressive_strength_pa = 1600.0
 fracture = true
 [fem]
 check_interval_steps = 1
@@ -90,10 +92,14 @@ def _run(scn, backend: str):
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
+    import dem_stage.system
+
     path = tmp_path_factory.mktemp("chain") / "chain-parity.toml"
     path.write_text(CASE)
     scn = load_scenario(str(path))
-    return _run(scn, "cpu"), _run(scn, "cuda")
+    with pytest.MonkeyPatch.context() as mp:  # passes of one sub-step after a failure
+        mp.setattr(dem_stage.system, "FRACTURE_PASS_SUBSTEPS", 1)
+        return _run(scn, "cpu"), _run(scn, "cuda")
 
 
 def test_chain_agrees_across_handover_and_fracture(runs):
@@ -132,7 +138,9 @@ def test_chain_agrees_across_handover_and_fracture(runs):
     # the fracture event inside the DEM sub-steps on the device: same quadruples, same times
     np.testing.assert_array_equal(cpu.dem.element_alive, gpu.dem.host("element_alive"))
     events_cpu, events_gpu = cpu.dem.fracture_events, gpu.dem.fracture_events
-    assert len(events_cpu) >= 2, f"no quadruple failed after the hand-over: {events_cpu}"
+    assert len(events_cpu) >= 3, f"fewer than two fracture events after the hand-over: {events_cpu}"
+    # a failure inside the advance (the DEM clock starts at the hand-over; the advance is step 2's)
+    assert any(0.0 < t < 0.99 * dt_cpu[1] for t, _ in events_cpu[1:]), events_cpu
     assert [n for _, n in events_gpu] == [n for _, n in events_cpu]
     assert [t for t, _ in events_gpu] == pytest.approx([t for t, _ in events_cpu], rel=TOL)
     broken = sum(n for _, n in events_cpu)
