@@ -1,4 +1,5 @@
-"""The ``tsunami`` command line: list, show, run, fem-check, study, warmup, report, render.
+"""The ``tsunami`` command line: list, show, run, fem-check, study, warmup, report, render,
+prepare.
 
 Each sub-command lives in its own module with ``register(subparsers)``; this file only assembles
 them and turns user mistakes (any stage's input error) into one line on stderr and exit code 2.
@@ -12,7 +13,8 @@ import sys
 
 # module -> registers one or more sub-commands; missing modules are skipped (stages land apart).
 COMMAND_MODULES = ("pipelines.commands", "pipelines.fem_check", "pipelines.study",
-                   "pipelines.warmup", "pipelines.report_command", "pipelines.render_command")
+                   "pipelines.warmup", "pipelines.report_command", "pipelines.render_command",
+                   "pipelines.prepare")
 
 
 def is_user_error(exc: BaseException) -> bool:

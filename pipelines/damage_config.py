@@ -49,6 +49,7 @@ from coupling.coupling_math import goring_stroke
 from pipelines.bodies import check_solitary
 from pipelines.config import meta
 from pipelines.errors import ScenarioError
+from pipelines.mound import MoundConfig, validate_mound
 
 
 @dataclass(frozen=True)
@@ -93,6 +94,7 @@ class StructureConfig:
     fracture_energy_j_m2: float = field(default=0.0, metadata=meta(
         "mode-I fracture energy G_f of the QDEM quadruples after the hand-over [J/m^2]: linear "
         "softening over the crack band (dem_stage.failure_math); 0 = brittle removal", ge=0))
+    mound: MoundConfig | None = None  # [structure.mound]: free DEM stones (pipelines.mound)
 
 
 @dataclass(frozen=True)
@@ -279,6 +281,7 @@ def validate_damage(scn, source: str) -> None:
         if not scn.tank.lower_m[0] < sink <= scn.tank.upper_m[0]:
             raise ScenarioError(f"{source}: key 'tsunami.sink_x_m': {sink} expected inside the "
                                 f"tank x range {scn.tank.lower_m[0]}..{scn.tank.upper_m[0]}")
+    validate_mound(scn, source)
     if scn.structure is not None and scn.dimension != 3:
         raise ScenarioError(f"{source}: key 'structure': the FEM caisson needs dimension = 3 "
                             "(a flume with a periodic width)")

@@ -173,6 +173,14 @@ MORE_CASES = [
      "key 'sph.shifting_coefficient': expected a value > 0"),
     ("hydrostatic-2d", "sph.particle_shifting=1",
      "key 'sph.particle_shifting': expected true or false"),
+    ("breakwater-fracture", "structure.mound.d_min_m=-0.05",
+     "key 'structure.mound.d_min_m': expected a value > 0"),
+    ("breakwater-fracture", "structure.mound.d_min_m=0.3",
+     "key 'structure.mound.d_min_m': 0.3 expected <= d_max_m"),
+    ("breakwater-fracture", "structure.mound.crest_width_m=9.0",
+     "key 'structure.mound': the mound from x = 2.4 m to 12.6 m"),
+    ("breakwater-fracture", "structure.mound.d85_d15=0.8",
+     "key 'structure.mound.d85_d15': expected a value >= 1"),
 ]
 
 
