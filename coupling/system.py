@@ -169,7 +169,7 @@ class CoupledSystem:
         bodies: one ``BodySpec`` per body; solid particles with ``tag`` = -1 are fixed walls.
         dem: the DEM system of the "dem" bodies (None if there are none). Its gravity must be the
             fluid's, and every sphere of a coupled body must match its solid particle. Same backend
-            as the fluid; on "cuda" coupled DEM bodies must be rigid clumps.
+            as the fluid (rigid clumps and breakable QDEM bodies alike on "cuda").
         wall_no_slip: None keeps the fluid's ``params.wall_no_slip``; True/False selects it:
             ``sph_core``'s viscous term sees every solid particle at 2 v_s - v~_s (Adami et al.
             2012), no-slip on the solid surface; without it v_s leaves a slip length of order h.
