@@ -12,7 +12,9 @@ physics is re-written here. The interaction kernels use no atomics; the cell sor
 counting sort (histogram and scatter with atomics, then a per-cell insertion sort by id, which
 restores exactly the stable order of the CPU sort). ``sphere_status`` and ``note_overflow`` are
 single-block reductions with no CPU twin: a GPU ``DemSystem.advance`` reads back one small status
-array instead of checking flags after every sub-step.
+array instead of checking flags after every sub-step. ``collect_struck_contacts`` (the contact
+rows of a struck body for the impact bookkeeping; an integer atomic picks each row's slot, the
+host sorts the rows) has no CPU twin either: the CPU system gathers the same rows with numpy.
 
 Arrays are device arrays with the CPU backend's shapes ((n, 3) rows per sphere). Importing this
 module imports ``numba.cuda``; the CPU path never imports it.
