@@ -1415,7 +1415,7 @@ class DemSystem:
                 cache["capacity"] = capacity
                 cache["int"] = k.zeros((capacity, 4), np.int64)
                 cache["float"] = k.zeros((capacity, k.STRUCK_FLOAT_COLUMNS))
-            k.fill_zero(cache["counter"])
+            cache["counter"].copy_to_device(np.zeros(1, np.int64))  # (fill_zero: float arrays)
             k.collect_struck_contacts(
                 cache["spheres"][body], body, self.contact_force, self.wall_force, count,
                 partner, self.body_id, self.position, self.velocity, self.radius,
