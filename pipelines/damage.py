@@ -632,6 +632,7 @@ class DamageMonitor:
                 "structure": {"lower_m": list(st.lower_m), "upper_m": list(st.upper_m),
                               "tensile_strength_pa": st.tensile_strength_pa,
                               "compressive_strength_pa": st.compressive_strength_pa,
+                              "fracture_energy_j_m2": st.fracture_energy_j_m2,
                               "volume_m3": self.fem.volume_m3, "fem_cells": self.fem.n_cells,
                               "load_window_s": self.load_window_s},
                 "max_utilisation": best["max_utilisation"],
