@@ -95,6 +95,8 @@ BAD = [
     (["--set", "tsunami.height_m=-2.0"], "expected a value > 0"),
     (["--set", "structure.colour=1"], "unknown key 'colour'"),
     (["--set", "structure.lower_m=[6.5, 0.0, 0.6]"], "expected on the mound top"),
+    (["--set", "structure.fracture_energy_j_m2=-1"],
+     "key 'structure.fracture_energy_j_m2': expected a value >= 0"),
 ]
 
 
