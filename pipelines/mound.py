@@ -11,7 +11,8 @@ lattice over the mound's footprint (x walls at its two toes, the side walls, the
 under gravity and settled (``dem_stage.DemSystem``: Hertz contact with Tsuji damping, Coulomb
 friction) until their kinetic energy falls below ``settle_energy_ratio`` times M g d50; stones whose
 centre of mass lies above the trapezoid are then removed, the x walls taken away and the rest
-settled again. Porosity is an output: one minus the stone volume fraction, measured by sampling a
+settled again, until in addition no stone is faster than sqrt(2 r g d50) (r the same ratio: no
+stone still rolling down a slope). Porosity is an output: one minus the stone volume fraction, measured by sampling a
 regular grid of points in a box inside the mound (away from the walls, the floor and the slopes by
 two largest stones) and in the whole trapezoid.
 
@@ -83,8 +84,8 @@ class MoundConfig:
         "width of a flat berm on the harbour-side slope [m]; 0 = none", ge=0))
     seed: int = field(default=0, metadata=meta("random seed of sizes and positions", ge=0))
     settle_energy_ratio: float = field(default=1.0e-6, metadata=meta(
-        "settled when the kinetic energy < this x M g d50 [-] (rms speed < sqrt(2 r g d50))",
-        gt=0, lt=1))
+        "r: settled when the kinetic energy < r M g d50 (rms speed < sqrt(2 r g d50)) and, after "
+        "the trim, every stone slower than sqrt(2 r g d50) [-]", gt=0, lt=1))
     max_settle_time_s: float = field(default=10.0, metadata=meta(
         "longest deposition (and, again, re-settling after the trim) [s]", gt=0))
 
@@ -422,24 +423,32 @@ def _read_stones(dem, stones: Stones) -> Stones:
     return Stones(stones.diameter, stones.mass, pos.copy(), stones.sphere_radius)
 
 
-def settle(dem, energy_limit: float, max_time: float, min_time: float, chunk: float,
-           report: Callable[[float, int], None] | None = None) -> tuple[float, float, bool]:
-    """Advance in chunks until the kinetic energy is below ``energy_limit`` (after min_time).
+def settle(dem, energy_limit: float, speed_limit: float, max_time: float, min_time: float,
+           chunk: float, report: Callable[[float, int], None] | None = None,
+           ) -> tuple[float, float, float, bool]:
+    """Advance in chunks until the kinetic energy is below ``energy_limit`` and no sphere moves
+    faster than ``speed_limit`` (after ``min_time``).
+
+    The energy says the packing as a whole is at rest; the speed that no single stone is still
+    rolling or sliding down a slope (its energy is a small part of the total).
 
     Returns:
-        (time settled [s], final kinetic energy [J], whether the limit was reached).
+        (time settled [s], final kinetic energy [J], final largest sphere speed [m/s], whether
+        both limits were reached).
     """
     t = 0.0
-    ke = math.inf
+    ke = speed = math.inf
     while t < max_time - 1e-12:
         dem.advance(chunk)
         t += chunk
         ke = _kinetic_energy(dem)
+        v = dem.host("velocity")
+        speed = float(np.sqrt(np.max(np.sum(v * v, axis=1))))
         if report is not None:
             report(t, dem.steps)
-        if t >= min_time and ke < energy_limit:
-            return t, ke, True
-    return t, ke, False
+        if t >= min_time and ke < energy_limit and speed < speed_limit:
+            return t, ke, speed, True
+    return t, ke, speed, False
 
 
 @dataclass
@@ -455,6 +464,7 @@ class Deposit:
     resettle_time_s: float
     settled: bool
     kinetic_energy_j: float
+    max_speed_m_s: float
     porosity: dict[str, float]
     sub_steps: int
     wall_time_s: float
@@ -468,6 +478,7 @@ class Deposit:
             "kept_mass_kg": float(self.stones.mass.sum()),
             "deposition_time_s": self.deposition_time_s, "resettle_time_s": self.resettle_time_s,
             "settled": self.settled, "kinetic_energy_j": self.kinetic_energy_j,
+            "max_speed_m_s": self.max_speed_m_s,
             "sub_steps": self.sub_steps, "wall_time_s": self.wall_time_s,
             "crest_center_x_m": self.crest_x, **self.porosity,
         }
@@ -536,7 +547,8 @@ def deposit(cfg: MoundConfig, crest_x: float, flume: Flume, gravity: float = 9.8
     top = float(stones.sphere_center[..., 2].max()) - flume.lower[2]
     fall = math.sqrt(2.0 * top / gravity)
     chunk = 0.02
-    t1, _, ok1 = settle(dem, limit, cfg.max_settle_time_s, fall, chunk, progress)
+    # before the trim the packing as a whole must be at rest; after it every stone
+    t1, _, _, ok1 = settle(dem, limit, math.inf, cfg.max_settle_time_s, fall, chunk, progress)
     steps = dem.steps
     settled = _read_stones(dem, stones)
     com = stone_centers(dem)
@@ -554,12 +566,14 @@ def deposit(cfg: MoundConfig, crest_x: float, flume: Flume, gravity: float = 9.8
             progress(t1 + t, steps + n)
 
     dem2 = _new_system(cfg, flume, kept, None, gravity)
-    t2, ke, ok2 = settle(dem2, limit_kept, cfg.max_settle_time_s, 5 * chunk, chunk, later)
+    speed_limit = math.sqrt(2.0 * cfg.settle_energy_ratio * gravity * cfg.d50)
+    t2, ke, speed, ok2 = settle(dem2, limit_kept, speed_limit, cfg.max_settle_time_s, 5 * chunk,
+                                chunk, later)
     final = _read_stones(dem2, kept)
     pores = porosities(cfg, crest_x, flume, final.sphere_center.reshape(-1, 3),
                        final.sphere_radius.ravel())
     return Deposit(final, placed_mass, float(settled.mass[~keep].sum()), placed,
-                   int((~keep).sum()), t1, t2, bool(ok1 and ok2), ke, pores,
+                   int((~keep).sum()), t1, t2, bool(ok1 and ok2), ke, speed, pores,
                    steps + dem2.steps, time.perf_counter() - start, crest_x)
 
 
