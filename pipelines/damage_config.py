@@ -26,6 +26,9 @@ practice checks the same concrete strengths). With ``fracture = true`` the first
 caisson over to a QDEM body (``coupling.handover``; Nishiura et al. 2017, doi:10.3390/ma10060615)
 whose particles replace its solid particles in the SPH.
 
+``[structure.mound]`` (``pipelines.mound``) describes a rubble mound of free DEM stones that
+``tsunami prepare`` settles by gravity deposition and saves; runs do not use it yet (issue 19).
+
 ``[structure]`` kind ``wall`` is the same solid block standing on the tank floor (no mound): a
 seawall or parapet of masonry or plain concrete, fixed at its base in the FEM, that becomes the
 fixed body ``wall``. Other ``[[body]]`` tables may stand downstream of it: fixed ones become
