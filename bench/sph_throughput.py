@@ -69,7 +69,8 @@ def measure(spacing: float, steps: int, threads: int, overrides: tuple = ()) -> 
         "particles": n,
         "neighbours_per_fluid_particle": neighbours_per_particle(system),
         "passes_per_step": system.PASSES_PER_STEP + (1 / system.params.shepard_interval
-                                                     if system.params.shepard_interval else 0),
+                                                     if system.params.shepard_interval else 0)
+        + (1 if system.params.particle_shifting else 0),
         "steps": steps,
         "wall_s": wall,
         "psps": n * steps / wall,
@@ -106,6 +107,8 @@ def main() -> None:
     ap.add_argument("--memory-particles", type=float, default=0.0)
     ap.add_argument("--terms", action="store_true",
                     help="also time the step with density diffusion and particle shifting")
+    ap.add_argument("--terms-threads", type=int, default=2,
+                    help="threads of the --terms runs (1 on a shared machine: less noise)")
     args = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, "
           f"{numba.config.NUMBA_NUM_THREADS} threads available, numba {numba.__version__}")
@@ -122,7 +125,7 @@ def main() -> None:
     if len(results) == 2:
         print(f"speed-up 1 -> 2 threads: {results[1]['psps'] / results[0]['psps']:.2f}x")
     if args.terms:
-        threads = min(2, numba.config.NUMBA_NUM_THREADS)
+        threads = min(args.terms_threads, numba.config.NUMBA_NUM_THREADS)
         base = None
         for label, overrides in TERM_VARIANTS:
             r = measure(args.spacing, args.steps, threads, tuple(overrides))
