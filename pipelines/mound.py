@@ -12,9 +12,9 @@ under gravity and settled (``dem_stage.DemSystem``: Hertz contact with Tsuji dam
 friction) until their kinetic energy falls below ``settle_energy_ratio`` times M g d50; stones whose
 centre of mass lies above the trapezoid are then removed, the x walls taken away and the rest
 settled again, until in addition no stone is faster than sqrt(2 r g d50) (r the same ratio: no
-stone still rolling down a slope). Porosity is an output: one minus the stone volume fraction, measured by sampling a
-regular grid of points in a box inside the mound (away from the walls, the floor and the slopes by
-two largest stones) and in the whole trapezoid.
+stone still rolling down a slope). Porosity is an output: one minus the stone volume fraction,
+measured by sampling a regular grid of points in a box inside the mound (away from the walls, the
+floor and the slopes by two largest stones) and in the whole trapezoid.
 
 Reference porosities of random sphere packings: dense random 0.36, loose random 0.40 (Scott &
 Kilgour 1969, doi:10.1088/0022-3727/2/6/311); friction raises it toward random loose packing

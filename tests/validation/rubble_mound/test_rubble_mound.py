@@ -1,8 +1,9 @@
 """Rubble mound by gravity deposition: porosity of a narrow gradation and a still mound (README.md).
 
-Issue 19, acceptance 1. A mound of about 900 four-sphere clump stones (0.045-0.055 m, D85/D15 =
-1.15) is settled by ``pipelines.mound.deposit`` (about 80 CPU-s), then left alone for 2 s in a
-system rebuilt from the saved state, as a run would load it (about 70 CPU-s): ``slow``.
+Issue 19, acceptance 1. A mound of four-sphere clump stones (0.045-0.055 m, D85/D15 = 1.15; 2160
+placed, about 970 kept) is settled by ``pipelines.mound.deposit`` (85,000 DEM sub-steps), then
+left alone for 2 s in a system rebuilt from the settled state, as a run would load it: ``slow``
+(16 min wall on the shared 2-core VM).
 """
 
 from __future__ import annotations
