@@ -347,7 +347,7 @@ def measurement_box(cfg: MoundConfig, crest_x: float, flume: Flume) -> tuple[np.
 
 
 def porosities(cfg: MoundConfig, crest_x: float, flume: Flume, centers: np.ndarray,
-               radii: np.ndarray, spacing: float | None = None) -> dict[str, float]:
+               radii: np.ndarray, spacing: float | None = None) -> dict[str, Any]:
     """Porosity in the interior box and in the whole trapezoid (1 - stone volume fraction).
 
     Args:
@@ -356,9 +356,10 @@ def porosities(cfg: MoundConfig, crest_x: float, flume: Flume, centers: np.ndarr
     """
     spacing = spacing or cfg.d50 / 12.0
     lo, hi = measurement_box(cfg, crest_x, flume)
-    out: dict[str, float] = {"box_lower_m": lo.tolist(), "box_upper_m": hi.tolist()}
+    out: dict[str, Any] = {"box_lower_m": lo.tolist(), "box_upper_m": hi.tolist()}
     box = _grid_points(lo, hi, spacing) if np.all(hi > lo) else np.zeros((0, 3))
-    out["porosity_box"] = 1.0 - solid_fraction(box, centers, radii)
+    # None (null in the JSON) when the mound is too small for a box two stones from every face
+    out["porosity_box"] = 1.0 - solid_fraction(box, centers, radii) if len(box) else None
     out["box_points"] = len(box)
     ver = profile_vertices(cfg, crest_x)
     tlo = np.array([ver[0, 0], flume.lower[1], flume.lower[2]])
@@ -465,7 +466,7 @@ class Deposit:
     settled: bool
     kinetic_energy_j: float
     max_speed_m_s: float
-    porosity: dict[str, float]
+    porosity: dict[str, Any]
     sub_steps: int
     wall_time_s: float
     crest_x: float

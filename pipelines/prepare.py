@@ -132,8 +132,10 @@ def cmd_prepare(args: argparse.Namespace) -> int:
     print(f"mound {what}: {npz_path}")
     print(f"  stones {rec['stones']} (placed {rec['placed']}, trimmed {rec['removed']}), "
           f"mass {rec['kept_mass_kg']:.4g} kg")
-    print(f"  porosity {rec['porosity_box']:.3f} in the interior box, "
-          f"{rec['porosity_trapezoid']:.3f} over the trapezoid")
+    box = rec["porosity_box"]
+    inner = (f"{box:.3f} in the interior box" if box is not None else
+             "no interior box (the mound is under about 6 stones high)")
+    print(f"  porosity {inner}, {rec['porosity_trapezoid']:.3f} over the trapezoid")
     if reused:
         print(f"  (settled earlier in {rec['wall_time_s']:.1f} s; reused in "
               f"{time.perf_counter() - start:.2f} s)")
