@@ -273,13 +273,13 @@ def count_points_in_spheres(points, centers, radii, origin, inv_cell, dims, cell
     """
     inside = 0
     for p in range(points.shape[0]):
-        c = np.empty(3, dtype=np.int64)
-        for k in range(3):
-            c[k] = min(max(int((points[p, k] - origin[k]) * inv_cell), 0), dims[k] - 1)
+        cx = min(max(int((points[p, 0] - origin[0]) * inv_cell), 0), dims[0] - 1)
+        cy = min(max(int((points[p, 1] - origin[1]) * inv_cell), 0), dims[1] - 1)
+        cz = min(max(int((points[p, 2] - origin[2]) * inv_cell), 0), dims[2] - 1)
         hit = False
-        for i in range(max(c[0] - 1, 0), min(c[0] + 2, dims[0])):
-            for j in range(max(c[1] - 1, 0), min(c[1] + 2, dims[1])):
-                for k in range(max(c[2] - 1, 0), min(c[2] + 2, dims[2])):
+        for i in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+            for j in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+                for k in range(max(cz - 1, 0), min(cz + 2, dims[2])):
                     cell = (i * dims[1] + j) * dims[2] + k
                     for s in range(cell_start[cell], cell_start[cell + 1]):
                         b = cell_sphere[s]
