@@ -27,8 +27,17 @@ def _setup(*overrides):
     case = build_coupled_case(scn)
     solids = case.solids
     system = SimpleNamespace(solids=solids, bodies=case.bodies, time=0.0, step_count=0,
-                             fluid=SimpleNamespace(position=np.zeros((3, 0))), kernels=sph_cpu)
+                             fluid=SimpleNamespace(position=np.zeros((3, 0))), kernels=sph_cpu,
+                             backend="cpu")
     system.host = lambda family, name: getattr(getattr(system, family), name)
+
+    def body_particle_values(k, name):  # CoupledSystem's: body k's particles in id order
+        first, count = case.bodies[k].first_id, case.bodies[k].count
+        ids = system.solids.ids
+        rows = np.flatnonzero((ids >= first) & (ids < first + count))
+        return getattr(system.solids, name)[..., rows[np.argsort(ids[rows])]]
+
+    system.body_particle_values = body_particle_values
     k = next(i for i, b in enumerate(case.bodies) if b.name == "caisson")
     b = case.bodies[k]
     mine = (solids.ids >= b.first_id) & (solids.ids < b.first_id + b.count)
