@@ -19,16 +19,17 @@ DESIGN note (density regularisation, issue 16): three tools, each a scenario key
 the continuity equation, "molteni" (Molteni & Colagrossi 2009) or "fourtakas" (the
 hydrostatic-consistent form after Fourtakas et al. 2019: only the density difference beyond the
 hydrostatic one is diffused, so a resting column stays at rest and the floor does not lift the
-water; it costs one Tait inversion per pair and no extra pass, where the renormalised-gradient
-form of Antuono et al. 2010/2012 needs one more neighbour pass, for the renormalised density
-gradient and its matrix, and is hydrostatic-consistent only to the accuracy of that gradient); ``particle_shifting`` moves the
+water). Fourtakas rather than the renormalised-gradient form of Antuono et al. (2010, 2012): it
+costs one Tait inversion per pair inside the continuity pass and no extra pass, where Antuono's
+needs one more neighbour pass (the renormalised density gradient and its matrix) and is
+hydrostatic-consistent only to the accuracy of that gradient. ``particle_shifting`` moves the
 particles by the delta-plus-SPH law (Sun et al. 2017) with the free-surface band shifted
 tangentially (Lind et al. 2012). Defaults keep every scenario's physics as it was: Shepard every
 20 steps, diffusion off, no shifting. ``solitary-wave-2d`` (a long wave over many depths) uses
-the hydrostatic-consistent diffusion without the Shepard filter, which measured the smallest crest
-loss there (tests/validation/solitary_wave/README.md); shifting made the crest loss larger on that
-case (no density correction of the shifted particles, Sun et al.'s ALE terms are not included), so
-it stays off by default everywhere.
+the hydrostatic-consistent diffusion (delta 0.4) without the Shepard filter, which measured the
+smallest crest loss there at h/dx = 10 (not at 20; tests/validation/solitary_wave/README.md).
+Shifting made the crest loss larger on that case (the shifted particles keep their density and
+velocity: Sun et al.'s ALE correction terms are not included), so it is off everywhere.
 
 With symmetry planes (``SphParameters.mirror_planes``) both families get their mirror ghosts
 before the sort and lose them after the drift (``sph_core.mirror``); between the phases the

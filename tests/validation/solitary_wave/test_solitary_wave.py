@@ -116,9 +116,9 @@ def test_paddle_stroke_and_solitary_wave_at_gauges(tmp_path, record_validation):
 
 @pytest.mark.slow
 @pytest.mark.heavy(cpu_s=1800)  # make validate: started first
-@pytest.mark.xfail(reason="measured: profile RMS 9.5 % of H at g2 > 8 % (heights -6.5/-11.6/"
-                          "-15.7 %, celerity +0.4 % pass); the WCSPH height loss does not shrink "
-                          "with dx (README)", strict=False)
+@pytest.mark.xfail(reason="measured: crest -6.0 % of H at g1 > 6 %, profile RMS 8.5 % and 8.0 % "
+                          "of H at g2, g3 > 8 % (heights -6.0/-11.7/-15.6 % and celerity +0.2 % "
+                          "pass); the height loss does not shrink with dx (README)", strict=True)
 def test_solitary_wave_converges(tmp_path, record_validation):
     """h/dx = 20 (about 30 min on one core): the same checks hold at the finer resolution."""
     report_and_check(measure(tmp_path, ["sph.particle_spacing_m=0.0125"]), TOLERANCE,
