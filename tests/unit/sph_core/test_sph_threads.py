@@ -8,9 +8,11 @@ SCRIPT = r"""
 import hashlib, numpy as np
 from pipelines.scenario import load_scenario
 from pipelines.case import build_case
-scn = load_scenario("dam-break-2d", ["sph.particle_spacing_m=0.0146", "sph.delta_sph=0.1"])
+scn = load_scenario("dam-break-2d", ["sph.particle_spacing_m=0.0146", "sph.delta_sph=0.1",
+                                     "sph.density_diffusion='fourtakas'",
+                                     "sph.particle_shifting=true"])
 system = build_case(scn).system()
-for _ in range(150):
+for _ in range(120):  # 120 steps with the shifting pass cost what 150 without it did
     system.step()
 f = system.fluid
 order = np.argsort(f.ids)
@@ -29,7 +31,8 @@ def run_with_threads(n: int) -> str:
 
 
 def test_one_and_two_threads_identical():
-    """SHA-256 of positions, velocities and densities after 150 dam-break steps."""
+    """SHA-256 of positions, velocities and densities after 120 dam-break steps (with the
+    hydrostatic-consistent diffusion and particle shifting)."""
     one = run_with_threads(1)
     two = run_with_threads(2)
     assert one == two
