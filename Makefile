@@ -7,8 +7,14 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 # numba's compiled kernels, kept between processes and runs (the test workers, the CLI
-# subprocesses of the tests, make run): a cold compile of every kernel costs minutes
-export NUMBA_CACHE_DIR := $(CURDIR)/.numba_cache
+# subprocesses of the tests, make run): a cold compile of every kernel costs minutes. numba
+# checks only the stamp of the file that holds a kernel, not of the *_math functions and the
+# other backend kernels it inlines, so the cache directory is keyed by a digest of all of them:
+# an edit there compiles afresh instead of running stale physics (`make clean` removes old keys)
+KERNEL_SOURCES := $(sort $(wildcard sph_core/*_math.py sph_core/backends/*.py \
+  dem_stage/*_math.py dem_stage/backends/*.py coupling/*_math.py coupling/backends/*.py))
+KERNEL_DIGEST := $(shell cat $(KERNEL_SOURCES) | sha256sum | cut -c1-16)
+export NUMBA_CACHE_DIR := $(CURDIR)/.numba_cache/$(KERNEL_DIGEST)
 # pip -q still shows the build backend's notes; this one (an editable install) says nothing useful
 PIP_ENV := PYTHONWARNINGS="ignore:Editable installation:UserWarning"
 # two test processes (pytest-xdist), one numba thread each (tests/conftest.py); the longest tests

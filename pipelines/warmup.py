@@ -9,8 +9,11 @@ jobs) would each compile the same kernels. Here two processes compile disjoint s
 - ``dem``: a breakable QDEM block and a clump on a plane, sub-stepped through a fracture (the DEM
   stage), then one FEM design check of the built-in caisson (dolfinx's form cache).
 
-The cache lives where ``NUMBA_CACHE_DIR`` points (the Makefile: ``.numba_cache``); a kernel whose
-source changed is compiled again on its next use, so a stale cache costs time, never results.
+The cache lives where ``NUMBA_CACHE_DIR`` points. numba compiles a kernel again when the file
+that holds it changes, but not when only an inlined ``*_math`` function (or a kernel of another
+backend file) changes; the Makefile therefore keys the directory by a digest of all those files
+(``.numba_cache/<digest>``). A cache used without the Makefile can be stale after such an edit:
+delete it (``make clean``).
 """
 
 from __future__ import annotations
