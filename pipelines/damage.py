@@ -347,7 +347,8 @@ class DamageMonitor:
                                reference_speed=cfg.reference_speed_m_s if cfg else 2.0)
         gravity = np.zeros(3)
         gravity[2] = -scn.sph.gravity_m_s2
-        dem = DemSystem(contact, gravity=gravity, backend=system.backend)
+        dem = DemSystem(contact, gravity=gravity, backend=system.backend,
+                        qdem_mass_scale=scn.fem.qdem_mass_scale)
         # The mound's surface spheres off the footprint, and one seat sphere under every base
         # particle of the lattice: point contacts between two unrelated lattices would load the
         # base unevenly and break a weak body under its own weight (FEM utilisation 0.03).

@@ -117,6 +117,12 @@ class FemCheckConfig:
     load_window_s: float = field(default=0.0, metadata=meta(
         "the FEM load is the moving average of the wetted pressures over this window [s]; 0 = the "
         "caisson's first natural period (pipelines.damage.caisson_first_period_s)", ge=0))
+    qdem_mass_scale: float = field(default=1.0, metadata=meta(
+        "mass scaling s of the QDEM body after the hand-over [-]: inertia s m, weight m g, so the "
+        "statics (deflection, stress, failure) are exact and the stable DEM sub-step grows by "
+        "sqrt(s) (undamped) to s (where the Kelvin-Voigt damping sets it), but every motion is "
+        "slowed (fragments accelerate s times more slowly); 1 = off; for quasi-static checks "
+        "only (BENCHMARKS.md, DEM mass scaling)", ge=1))
     residual_strength_fraction: float = field(default=0.0, metadata=meta(
         "f_t and f_c kept by the QDEM quadruples that take the FEM failure at the hand-over, as a "
         "fraction of the material's [-]; 0 = they are removed", ge=0, lt=1))

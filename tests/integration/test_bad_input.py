@@ -153,6 +153,8 @@ MORE_CASES = [
     ("breakwater-fracture", "fem.mesh_size_m=0", "key 'fem.mesh_size_m': expected a value > 0"),
     ("breakwater-fracture", "fem.check_interval_steps=0",
      "key 'fem.check_interval_steps': expected a value >= 1"),
+    ("breakwater-fracture", "fem.qdem_mass_scale=0.5",
+     "key 'fem.qdem_mass_scale': expected a value >= 1"),
     ("breakwater-fracture", 'body=[{name="box", shape="box", lower_m=[7.0,0.2,0.5], '
      'upper_m=[7.5,0.6,1.0], motion="fixed"}]',
      "key 'body[0]': 'box' overlaps the structure"),

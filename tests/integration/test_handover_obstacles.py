@@ -133,3 +133,34 @@ def test_snapshot_fragment_labels(handed_over, tmp_path):
     with h5py.File(tmp_path / "particles.h5") as f:
         np.testing.assert_array_equal(f["solid_moving/000000/fragment"][:], labels)
     assert 'Attribute Name="fragment"' in (tmp_path / "particles.xdmf").read_text()
+
+
+def test_qdem_mass_scale_key_reaches_the_handover_dem(handed_over):
+    """``fem.qdem_mass_scale = 16``: the QDEM particles' inertia is 16 m, their weight m g.
+
+    The same hand-over as the fixture with only the key changed: the kick mass of every QDEM
+    particle is 16 times its mass (the reports keep the physical mass), the weight is unchanged
+    (gravity on the scaled inertia is g / 16), and the quadruple-limited sub-step grows by a
+    factor between sqrt(16) and 16: every frequency falls by sqrt(s), and the critical step
+    2 / omega (sqrt(1 + zeta^2) - zeta) of a Kelvin-Voigt mode (zeta = omega tau / 2, the
+    damping time tau unscaled) grows by sqrt(s) undamped and by s where the damping dominates.
+    """
+    import copy
+
+    scn, monitor, before, after, _ = handed_over
+    cells = ho.mesh_structure_cells(monitor.fem.smesh)
+    centroid_z = cells.vertices[cells.cells].mean(axis=1)[:, 2]
+    failed = cells.original[centroid_z < 0.2]
+    scaled = copy.copy(monitor)
+    scaled.scn = replace(scn, fem=replace(scn.fem, qdem_mass_scale=16.0))
+    new, _ = scaled._qdem_system(before, cells, failed)
+    dem, dem1 = new.dem, after.dem
+    q = dem.qdem_particles
+    assert dem.qdem_mass_scale == 16.0 and dem1.qdem_mass_scale == 1.0
+    np.testing.assert_array_equal(dem.host("mass"), dem1.host("mass"))
+    np.testing.assert_allclose(dem._kick_mass[q], 16.0 * dem1._kick_mass[q], rtol=1e-15)
+    np.testing.assert_allclose(dem._kick_mass[q] * dem._qdem_gravity[2],
+                               dem1._kick_mass[q] * dem1._qdem_gravity[2], rtol=1e-15)
+    dem.stable_dt(), dem1.stable_dt()
+    ratio = dem.dt_limits["quadruples"] / dem1.dt_limits["quadruples"]
+    assert 4.0 * (1 - 1e-12) <= ratio <= 16.0 * (1 + 1e-12)
