@@ -193,13 +193,10 @@ class DamageMonitor:
             self.motion = {"displacement_m": 0.0, "tilt_deg": 0.0}
         st = scn.structure
         if st is not None:
-            if st.fracture and any(b.motion == "free" for b in scn.body):
-                raise ScenarioError("structure.fracture: not supported with free [[body]] tables")
             self.structure_name = structure_body_name(st.kind)
-            self.k_caisson = next(k for k, b in enumerate(system.bodies)
-                                  if b.name == self.structure_name)
-            if self.k_caisson != len(system.bodies) - 1:
-                raise ScenarioError(f"structure: the {self.structure_name} must be the last body")
+            # the last body (Scenario.validate -> validate_damage checks it before the build)
+            self.k_caisson = len(system.bodies) - 1
+            assert system.bodies[self.k_caisson].name == self.structure_name
             self.fem = _CaissonFem(scn)
             self.load_window_s = scn.fem.load_window_s or caisson_first_period_s(
                 st.upper_m[2] - st.lower_m[2], st.upper_m[0] - st.lower_m[0],

@@ -294,3 +294,15 @@ def validate_damage(scn, source: str) -> None:
     if scn.structure is not None and scn.dimension != 3:
         raise ScenarioError(f"{source}: key 'structure': the FEM caisson needs dimension = 3 "
                             "(a flume with a periodic width)")
+    if scn.structure is not None:
+        if scn.structure.fracture and any(b.motion == "free" for b in scn.body):
+            names = ", ".join(b.name for b in scn.body if b.motion == "free")
+            raise ScenarioError(f"{source}: key 'structure.fracture': the hand-over builds the "
+                                f"DEM of the broken structure and its fixed surroundings; "
+                                f"expected no [[body]] with motion = \"free\" (got {names})")
+        name = structure_body_name(scn.structure.kind)
+        if not scn.body or scn.body[-1].name != name:
+            # the expansion (_apply_structure) appends it: the FEM monitor and the hand-over
+            # find the structure's solid particles as the last body's
+            raise ScenarioError(f"{source}: key 'body': the {name} of [structure] expected as "
+                                "the last body")

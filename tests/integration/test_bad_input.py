@@ -155,6 +155,9 @@ MORE_CASES = [
      "key 'fem.check_interval_steps': expected a value >= 1"),
     ("breakwater-fracture", "fem.qdem_mass_scale=0.5",
      "key 'fem.qdem_mass_scale': expected a value >= 1"),
+    ("breakwater-fracture", 'body=[{name="log", shape="box", lower_m=[4.6,0.4,0.2], '
+     'upper_m=[5.0,1.2,0.6], motion="free", density_kg_m3=500.0}]',
+     "key 'structure.fracture': the hand-over builds the DEM of the broken structure"),
     ("breakwater-fracture", 'body=[{name="box", shape="box", lower_m=[7.0,0.2,0.5], '
      'upper_m=[7.5,0.6,1.0], motion="fixed"}]',
      "key 'body[0]': 'box' overlaps the structure"),
