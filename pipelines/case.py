@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipelines.errors import ScenarioError
+from pipelines.porous_tables import porous_zones
 from pipelines.scenario import Block, Scenario
 from sph_core.system import FluidSystem, ParticleSet, SphParameters, make_particles
 
@@ -32,8 +33,10 @@ class Case:
 
     def system(self, backend: str = "cpu", precision: str = "float64") -> FluidSystem:
         """A fresh fluid system for this case on ``backend`` ("cpu" or "cuda") in ``precision``."""
-        return FluidSystem(self.params, self.fluid, self.solids, solids_move=False,
-                           backend=backend, precision=precision)
+        system = FluidSystem(self.params, self.fluid, self.solids, solids_move=False,
+                             backend=backend, precision=precision)
+        system.porous_zones = porous_zones(self.scenario)  # [[porous_zone]] (sph_core.porous)
+        return system
 
 
 def _axis_counts(lower: np.ndarray, upper: np.ndarray, dx: float, dim: int) -> list[int]:

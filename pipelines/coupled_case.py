@@ -21,6 +21,7 @@ from dem_stage import ContactModel, DemSystem
 from pipelines.bodies import BodyConfig, CouplingConfig
 from pipelines.case import Case, build_case, lattice
 from pipelines.errors import ScenarioError
+from pipelines.porous_tables import porous_zones
 from pipelines.probes import ProbeSet
 from pipelines.scenario import Scenario
 from sph_core.system import FluidSystem, ParticleSet, make_particles
@@ -164,6 +165,7 @@ class CoupledCase:
         solids = self.solids.copy()
         fs = FluidSystem(self.params, fluid, solids, solids_move=True, track_solid_forces=True,
                          backend=backend)
+        fs.porous_zones = porous_zones(scn)  # [[porous_zone]] (sph_core.porous)
         dem = None
         specs = []
         free = [k for k, b in enumerate(self.bodies) if b.motion == "dem"]

@@ -25,6 +25,7 @@ from pipelines.damage_config import (
 from pipelines.errors import ScenarioError
 from pipelines.fluid_tables import SphConfig, TankConfig
 from pipelines.impacts import ImpactConfig, validate_impact
+from pipelines.porous_tables import PorousZoneConfig, validate_porous_zones
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 
@@ -108,6 +109,7 @@ class Scenario:
     structure: StructureConfig | None = None
     fem: FemCheckConfig | None = None
     impact: ImpactConfig | None = None  # FEM checks of struck structures (pipelines.impacts)
+    porous_zone: list[PorousZoneConfig] = ()  # type: ignore[assignment]  # pipelines.porous_tables
 
     def validate(self, source: str) -> None:
         """Geometry checks that need the whole scenario; errors name file, key and expectation."""
@@ -157,6 +159,7 @@ class Scenario:
         validate_bodies(self, source)
         validate_damage(self, source)
         validate_impact(self, source)
+        validate_porous_zones(self, source)
         if not self.fluid:
             raise ScenarioError(f"{source}: expected at least one [[fluid]] block")
         names = set()

@@ -261,3 +261,102 @@ def solid_contact_weight(r: float, spacing: float) -> float:
     if s >= 1.0:
         return 0.0
     return 1.0 - s * s * (3.0 - 2.0 * s)
+
+
+# ---- porous zones: Darcy-Forchheimer drag of stones below the fluid resolution ---------------
+#: Ergun (1952) constants of the packed-bed law (spheres, D the particle diameter).
+ERGUN_LINEAR = 150.0
+ERGUN_QUADRATIC = 1.75
+
+
+def porous_drag_coefficients(
+    porosity: float, diameter: float, nu: float, linear: float, quadratic: float
+) -> tuple[float, float]:
+    """Darcy-Forchheimer coefficients per unit mass of water, (a [1/s], b [1/m]), of a packed bed.
+
+    The Ergun (1952) law for the pressure gradient along a steady, uniform flow through a bed of
+    porosity n and grain (stone) diameter D, in the superficial (Darcy, filter) velocity q,
+
+        -dp/dx = A mu (1-n)^2 / (n^3 D^2) q + B rho (1-n) / (n^3 D) q |q|,
+
+    per unit mass: -(1/rho) dp/dx = a q + b |q| q with
+
+        a = A nu (1-n)^2 / (n^3 D^2),    b = B (1-n) / (n^3 D).
+
+    Ergun: A = 150, B = 1.75. van Gent (1995) writes the hydraulic gradient of rubble in the same
+    form (I = a' q + b' |q| q, a' = a / g, b' = b / g) with alpha = A about 1000 and beta = B about
+    1.1 for stationary flow and D the nominal diameter D_n50 = (M50 / rho_s)^(1/3).
+
+    Args:
+        porosity: n in (0, 1) [-]; diameter: D > 0 [m]; nu: kinematic viscosity [m^2/s].
+        linear, quadratic: A (alpha) and B (beta) [-].
+
+    References:
+        Ergun (1952), Chem. Eng. Prog. 48, 89-94.
+        van Gent (1995), Coastal Eng., doi:10.1016/0378-3839(95)00031-5.
+    """
+    solid = 1.0 - porosity
+    n3 = porosity * porosity * porosity
+    return (linear * nu * solid * solid / (n3 * diameter * diameter),
+            quadratic * solid / (n3 * diameter))
+
+
+def porous_zone_index(x0, x1, x2, zone_box, zone_profile, zone_vertices, vertical: int) -> int:
+    """Index of the first porous zone that contains the point (x0, x1, x2), or -1.
+
+    A zone k is the box zone_box[k] = (lo_0, lo_1, lo_2, hi_0, hi_1, hi_2) (half open,
+    lo <= x < hi) cut, when zone_vertices[k] = m > 0, below the piecewise-linear top surface
+    through the m vertices zone_profile[k, j] = (x_0, top) (x_0 non-decreasing, top the absolute
+    coordinate along the ``vertical`` axis): a trapezoid, or a mound with berms. Where zones
+    overlap the first one counts.
+
+    Args:
+        x0, x1, x2: position [m]; zone_box: (nz, 6) [m]; zone_profile: (nz, K, 2) [m];
+        zone_vertices: (nz,) int64 vertex count (0 = a box); vertical: 1 (2-D) or 2 (3-D).
+    """
+    for k in range(zone_box.shape[0]):
+        if (x0 < zone_box[k, 0] or x0 >= zone_box[k, 3] or x1 < zone_box[k, 1]
+                or x1 >= zone_box[k, 4] or x2 < zone_box[k, 2] or x2 >= zone_box[k, 5]):
+            continue
+        m = zone_vertices[k]
+        if m == 0:
+            return k
+        height = x1 if vertical == 1 else x2
+        for j in range(m - 1):
+            xa = zone_profile[k, j, 0]
+            xb = zone_profile[k, j + 1, 0]
+            if xb > xa and xa <= x0 <= xb:
+                ya = zone_profile[k, j, 1]
+                top = ya + (zone_profile[k, j + 1, 1] - ya) * (x0 - xa) / (xb - xa)
+                if height < top:
+                    return k
+                break
+    return -1
+
+
+def porous_drag_velocity(
+    vx: float, vy: float, vz: float, a: float, b: float, dt: float
+) -> tuple[float, float, float]:
+    """Velocity after one step of the Darcy-Forchheimer drag dv/dt = -(a + b |v|) v, implicit.
+
+    Backward Euler for the drag alone: v_new (1 + a dt + b dt |v_new|) = v*, v* the velocity
+    after the kick. v_new is parallel to v*, and its speed w solves b dt w^2 + (1 + a dt) w = |v*|:
+
+        v_new = s v*,   s = 2 / (c + sqrt(c^2 + 4 b dt |v*|)),   c = 1 + a dt
+
+    (the root in a form without cancellation; s = 1/c at b = 0). For every a, b, dt >= 0,
+    0 < s <= 1 and w grows with |v*|: the update never reverses or amplifies a velocity
+    (unconditionally stable and monotone), and a steady state of kick + drag satisfies
+    a v + b |v| v = the kick's acceleration exactly, whatever the time step.
+
+    Args:
+        vx, vy, vz: v* [m/s]; a: linear coefficient [1/s]; b: quadratic coefficient [1/m];
+        dt: time step [s].
+
+    Returns:
+        v_new (3 components) [m/s].
+    """
+    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+    c = 1.0 + a * dt
+    s = 2.0 / (c + math.sqrt(c * c + 4.0 * b * dt * speed))
+    return vx * s, vy * s, vz * s

@@ -418,6 +418,9 @@ class FluidSystem:
 
     #: interaction passes per step (solid pressure, momentum, velocity correction, continuity)
     PASSES_PER_STEP = 4
+    #: porous zones (``sph_core.porous.PorousZones``) whose implicit Darcy-Forchheimer drag
+    #: follows the kick; None = none. Set by the case builder.
+    porous_zones = None
 
     def __init__(
         self, params: SphParameters, fluid: ParticleSet, solids: ParticleSet, solids_move: bool,
@@ -638,6 +641,8 @@ class FluidSystem:
             dt = min(dt, dt_max)
         f = self.fluid
         self.kernels.kick_velocity(f.velocity, f.acceleration, dt)
+        if self.porous_zones is not None:
+            self.porous_zones.apply(self, dt)
         if self._links is not None:
             self._links[0].copy_rows(f.velocity)
         t.start("interactions")

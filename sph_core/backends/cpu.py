@@ -1047,3 +1047,36 @@ def momentum_sum(velocity: np.ndarray, mass: np.ndarray) -> np.ndarray:
 
 def synchronize() -> None:
     """Nothing to wait for on the CPU (kernels return when done)."""
+
+
+# ---- porous zones (sph_core.porous): Darcy-Forchheimer drag, implicit --------------------------
+porous_zone_index = _jit_inline(fluid_math.porous_zone_index)
+porous_drag_velocity = _jit_inline(fluid_math.porous_drag_velocity)
+
+
+@njit(parallel=True, cache=True)
+def apply_porous_drag(f_pos, f_vel, f_tag, zone_box, zone_profile, zone_vertices, zone_coef,
+                      vertical, dt):
+    """Implicit Darcy-Forchheimer drag on the fluid particles inside porous zones.
+
+    Membership is evaluated from the positions at every call (particles move in and out).
+
+    Args:
+        f_pos, f_vel: (3, nf) fluid positions [m] and velocities [m/s] (updated in place).
+        f_tag: (nf,) fluid tags; a slot with tag != 0 (a mirror ghost) is skipped.
+        zone_box, zone_profile, zone_vertices: zone geometry (``fluid_math.porous_zone_index``).
+        zone_coef: (nz, 2) drag coefficients a [1/s] and b [1/m] per zone.
+        vertical: index of the vertical axis (1 in 2-D, 2 in 3-D); dt: time step [s].
+    """
+    for i in prange(f_pos.shape[1]):
+        if f_tag[i] != 0:
+            continue
+        k = porous_zone_index(f_pos[0, i], f_pos[1, i], f_pos[2, i], zone_box, zone_profile,
+                              zone_vertices, vertical)
+        if k < 0:
+            continue
+        vx, vy, vz = porous_drag_velocity(f_vel[0, i], f_vel[1, i], f_vel[2, i],
+                                          zone_coef[k, 0], zone_coef[k, 1], dt)
+        f_vel[0, i] = vx
+        f_vel[1, i] = vy
+        f_vel[2, i] = vz

@@ -1370,3 +1370,35 @@ def add_solid_correction_forces(
         grid_lo, grid_inv_cell, grid_n, periodic, box_len, r(h), r(norm), r(spacing), r(dt),
         force,
     )
+
+
+# ---- porous zones (sph_core.porous): Darcy-Forchheimer drag, implicit --------------------------
+porous_zone_index = _device(fluid_math.porous_zone_index)
+porous_drag_velocity = _device(fluid_math.porous_drag_velocity)
+
+
+@cuda.jit
+def _porous_drag_kernel(f_pos, f_vel, f_tag, zone_box, zone_profile, zone_vertices, zone_coef,
+                        vertical, dt):
+    i = cuda.grid(1)
+    if i >= f_pos.shape[1] or f_tag[i] != 0:
+        return
+    k = porous_zone_index(f_pos[0, i], f_pos[1, i], f_pos[2, i], zone_box, zone_profile,
+                          zone_vertices, vertical)
+    if k < 0:
+        return
+    vx, vy, vz = porous_drag_velocity(f_vel[0, i], f_vel[1, i], f_vel[2, i], zone_coef[k, 0],
+                                      zone_coef[k, 1], dt)
+    f_vel[0, i] = vx
+    f_vel[1, i] = vy
+    f_vel[2, i] = vz
+
+
+def apply_porous_drag(f_pos, f_vel, f_tag, zone_box, zone_profile, zone_vertices, zone_coef,
+                      vertical, dt) -> None:
+    """Implicit Darcy-Forchheimer drag in porous zones (``sph_core.backends.cpu``)."""
+    n = f_pos.shape[1]
+    if n:
+        _porous_drag_kernel[_blocks(n), THREADS_PER_BLOCK](
+            f_pos, f_vel, f_tag, zone_box, zone_profile, zone_vertices, zone_coef,
+            int(vertical), _real(f_vel)(dt))

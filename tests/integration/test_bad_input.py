@@ -196,3 +196,41 @@ def test_bad_values_of_every_kind(cli, scenario, setting, message):
     proc = cli("run", scenario, "--max-steps", "1", "--quiet", "--set", setting)
     line = one_line_error(proc)
     assert message in line and f"{scenario}.toml" in line
+
+
+#: [[porous_zone]] (pipelines.porous_tables): a zone of gravel over the floor of the 0.4 m tank.
+ZONE = "lower_m=[0.1, 0.0], upper_m=[0.3, 0.1]"
+POROUS_CASES = [
+    (f"porous_zone=[{{{ZONE}, porosity=1.2, stone_diameter_m=0.01}}]",
+     "key 'porous_zone[0].porosity': expected a value < 1"),
+    (f"porous_zone=[{{{ZONE}, porosity=0.0, stone_diameter_m=0.01}}]",
+     "key 'porous_zone[0].porosity': expected a value > 0"),
+    (f"porous_zone=[{{{ZONE}, stone_diameter_m=-0.01}}]",
+     "key 'porous_zone[0].stone_diameter_m': expected a value > 0"),
+    (f"porous_zone=[{{{ZONE}}}]",
+     "key 'porous_zone[0].stone_diameter_m': expected a stone diameter > 0 m"),
+    ("porous_zone=[{lower_m=[0.1, 0.0], upper_m=[0.5, 0.1], stone_diameter_m=0.01}]",
+     "key 'porous_zone[0]': the zone [0.1, 0.0]..[0.5, 0.1] expected inside the tank"),
+    ('porous_zone=[{shape="mound"}]',
+     "key 'porous_zone[0].shape': 'mound' expects a [structure.mound] table"),
+    (f'porous_zone=[{{{ZONE}, shape="profile", profile_x_m=[0.1, 0.3], '
+     'profile_height_m=[0.0, 0.2], stone_diameter_m=0.01}]',
+     "key 'porous_zone[0].profile_height_m': expected heights from 0 up to"),
+]
+
+
+@pytest.mark.parametrize(("setting", "message"), POROUS_CASES,
+                         ids=[m.split("'")[1] + str(i) for i, (_, m) in enumerate(POROUS_CASES)])
+def test_bad_porous_zone(cli, setting, message):
+    """A bad [[porous_zone]] is refused before anything is built: one line naming the key."""
+    proc = cli("run", "hydrostatic-2d", "--max-steps", "1", "--quiet", "--set", setting)
+    line = one_line_error(proc)
+    assert message in line and "hydrostatic-2d.toml" in line
+
+
+def test_good_porous_zone_runs(cli, tmp_path):
+    """The same zone with valid values runs (the cases above fail on their own key only)."""
+    proc = cli("run", "hydrostatic-2d", "--max-steps", "2", "--quiet", "--no-pictures",
+               "--out", str(tmp_path / "run"),
+               "--set", f"porous_zone=[{{{ZONE}, porosity=0.4, stone_diameter_m=0.01}}]")
+    assert proc.returncode == 0, proc.stderr
