@@ -196,3 +196,98 @@ def coulomb_scale(ft_norm: float, f_n: float, friction: float) -> float:
     if ft_norm <= limit or ft_norm == 0.0:
         return 1.0
     return limit / ft_norm
+
+
+def contact_point_velocity(
+    vx: float, vy: float, vz: float, wx: float, wy: float, wz: float, lever: float,
+    nx: float, ny: float, nz: float,
+) -> tuple[float, float, float]:
+    """Velocity of the surface point of a sphere at ``lever * n`` from its centre [m/s].
+
+    ``v + omega x (l n)``: the contact point of a sphere of radius r with overlap delta lies at
+    ``l = r - delta/2`` along the unit normal n pointing to the partner (``-(r_j - delta/2)`` for
+    the partner, whose normal is -n).
+
+    Args:
+        vx, vy, vz: centre velocity [m/s].
+        wx, wy, wz: angular velocity (space frame) [rad/s].
+        lever: signed distance of the contact point from the centre along n [m].
+        nx, ny, nz: unit contact normal [-].
+    """
+    lx = lever * nx
+    ly = lever * ny
+    lz = lever * nz
+    return vx + (wy * lz - wz * ly), vy + (wz * lx - wx * lz), vz + (wx * ly - wy * lx)
+
+
+def carry_tangential_spring(
+    sx: float, sy: float, sz: float, nx: float, ny: float, nz: float
+) -> tuple[float, float, float]:
+    """The tangential spring of the previous evaluation on the current tangent plane [m].
+
+    The spring is rotated with the contact: its normal component is removed and the rest
+    rescaled to the old length, so a rolling or rotating pair keeps its stored tangential force
+    (magnitude) instead of losing the part that turned out of the plane.
+
+    Args:
+        sx, sy, sz: stored spring displacement [m].
+        nx, ny, nz: current unit contact normal [-].
+    """
+    norm_old = math.sqrt(sx * sx + sy * sy + sz * sz)
+    sn = sx * nx + sy * ny + sz * nz
+    sx -= sn * nx
+    sy -= sn * ny
+    sz -= sn * nz
+    norm_new = math.sqrt(sx * sx + sy * sy + sz * sz)
+    if norm_new > 0.0:
+        scale = norm_old / norm_new
+        sx *= scale
+        sy *= scale
+        sz *= scale
+    return sx, sy, sz
+
+
+def tangential_force(
+    law: int, delta: float, sx: float, sy: float, sz: float, utx: float, uty: float,
+    utz: float, dt: float, f_n: float, g_star: float, r_star: float, m_star: float,
+    linear_stiffness: float, stiffness_ratio: float, damping: float, friction: float,
+) -> tuple[float, float, float, float, float, float]:
+    """Tangential force of one contact and its updated spring (Cundall & Strack 1979; Mindlin).
+
+    The spring grows by ``u_t dt``; the trial force is ``-k_t s - c_t u_t``; when it exceeds the
+    Coulomb limit ``mu f_n`` it is scaled onto the limit (``coulomb_scale``) and the spring is
+    reset to the displacement that holds that force (``s = -F_t / k_t``: sliding).
+
+    Args:
+        law: ``LINEAR`` or ``HERTZ``; delta: overlap [m].
+        sx, sy, sz: spring carried over from the previous evaluation (``carry_tangential_spring``,
+            zero for a new contact) [m].
+        utx, uty, utz: tangential relative velocity of the contact points (i with respect to j)
+            [m/s]; dt: time over which it acts [s].
+        f_n: normal force (repulsive positive) [N].
+        g_star, r_star, m_star: effective shear modulus [Pa], radius [m], mass [kg].
+        linear_stiffness: k of the linear law [N/m]; stiffness_ratio: k_t/k_n (linear) [-].
+        damping: zeta (linear) or alpha (hertz) [-]; friction: mu [-].
+
+    Returns:
+        ``(ftx, fty, ftz, sx, sy, sz)``: tangential force on i [N] and the spring to store [m].
+    """
+    sx += utx * dt
+    sy += uty * dt
+    sz += utz * dt
+    k_t = tangential_stiffness(law, delta, g_star, r_star, linear_stiffness, stiffness_ratio)
+    c_t = tangential_damping(law, delta, k_t, m_star, damping)
+    ftx = -k_t * sx - c_t * utx
+    fty = -k_t * sy - c_t * uty
+    ftz = -k_t * sz - c_t * utz
+    ft_norm = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
+    scale = coulomb_scale(ft_norm, f_n, friction)
+    if scale < 1.0:
+        ftx *= scale
+        fty *= scale
+        ftz *= scale
+        if k_t > 0.0:
+            sx = -ftx / k_t
+            sy = -fty / k_t
+            sz = -ftz / k_t
+    return ftx, fty, ftz, sx, sy, sz

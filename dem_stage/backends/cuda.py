@@ -28,17 +28,18 @@ import os
 import numpy as np
 from numba import cuda, float64, int64
 
-from .. import contact_math, failure_math, qdem_math, rigid_math
+from particles.compile import compile_in_order
+
+from .. import failure_math, qdem_math, rigid_math
+from . import kernel_rows
 
 SIMULATOR = os.environ.get("NUMBA_ENABLE_CUDASIM") == "1"
 THREADS_PER_BLOCK = 32 if SIMULATOR else 128
 SCAN_THREADS = 32 if SIMULATOR else 512
 
 _device = cuda.jit(device=True)
-normal_force = _device(contact_math.normal_force)
-tangential_stiffness = _device(contact_math.tangential_stiffness)
-tangential_damping = _device(contact_math.tangential_damping)
-coulomb_scale = _device(contact_math.coulomb_scale)
+compute_contact_forces_row = compile_in_order(_device, kernel_rows.COMPILE_ORDER)[
+    "compute_contact_forces_row"]
 failure_index = _device(failure_math.failure_index)
 softening_damage = _device(failure_math.softening_damage)
 principal_stresses = _device(failure_math.principal_stresses)
@@ -210,15 +211,6 @@ def sort_by_cell(cell_of, cell_start, cell_fill, sorted_index) -> None:
 
 # ---- contacts -------------------------------------------------------------------------------------
 
-@cuda.jit(device=True)
-def is_bonded(i, j, bond_ptr, bond_partner, bond_count):
-    """True if spheres i and j share an intact lattice bond."""
-    for b in range(bond_ptr[i], bond_ptr[i + 1]):
-        if bond_partner[b] == j:
-            return bond_count[b] > 0
-    return False
-
-
 @cuda.jit
 def _contact_forces_kernel(
     position, velocity, omega, radius, inv_mass, compliance, shear_compliance, body_id,
@@ -228,231 +220,16 @@ def _contact_forces_kernel(
     hist_partner_new, hist_xi_new, force, torque, overflow, max_overlap, max_overlap_partner,
     wall_force,
 ):
-    # Thread i is iteration i of the CPU prange loop; the statements are the same, in order.
-    n = position.shape[0]
-    capacity = hist_partner_new.shape[1]
-    n_planes = plane_point.shape[0]
     i = cuda.grid(1)
-    if i >= n:
-        return
-    force[i, 0] = 0.0
-    force[i, 1] = 0.0
-    force[i, 2] = 0.0
-    torque[i, 0] = 0.0
-    torque[i, 1] = 0.0
-    torque[i, 2] = 0.0
-    wall_force[i, 0] = 0.0
-    wall_force[i, 1] = 0.0
-    wall_force[i, 2] = 0.0
-    overflow[i] = 0
-    max_overlap[i] = 0.0
-    max_overlap_partner[i] = 0
-    hist_count_new[i] = 0
-    if active[i] == 0:
-        return
-    xi = position[i, 0]
-    yi = position[i, 1]
-    zi = position[i, 2]
-    ri = radius[i]
-    count = 0
-    # Candidates: planes first, then neighbour cells.
-    for p in range(n_planes):
-        gap = (
-            (xi - plane_point[p, 0]) * plane_normal[p, 0]
-            + (yi - plane_point[p, 1]) * plane_normal[p, 1]
-            + (zi - plane_point[p, 2]) * plane_normal[p, 2]
+    if i < position.shape[0]:
+        compute_contact_forces_row(
+            i, position, velocity, omega, radius, inv_mass, compliance, shear_compliance,
+            body_id, body_self_contact, active, bond_ptr, bond_partner, bond_count, cell_of,
+            cell_start, sorted_index, n_cx, n_cy, n_cz, plane_point, plane_normal, law,
+            linear_stiffness, damping, stiffness_ratio, friction, dt, hist_count_old,
+            hist_partner_old, hist_xi_old, hist_count_new, hist_partner_new, hist_xi_new, force,
+            torque, overflow, max_overlap, max_overlap_partner, wall_force,
         )
-        if gap < ri and inv_mass[i] > 0.0:
-            if count < capacity:
-                hist_partner_new[i, count] = -1 - p
-                count += 1
-            else:
-                overflow[i] = 1
-    c = cell_of[i]
-    cz0 = c % n_cz
-    cy0 = (c // n_cz) % n_cy
-    cx0 = c // (n_cz * n_cy)
-    bi = body_id[i]
-    for cx in range(max(cx0 - 1, 0), min(cx0 + 2, n_cx)):
-        for cy in range(max(cy0 - 1, 0), min(cy0 + 2, n_cy)):
-            for cz in range(max(cz0 - 1, 0), min(cz0 + 2, n_cz)):
-                cell = (cx * n_cy + cy) * n_cz + cz
-                for s in range(cell_start[cell], cell_start[cell + 1]):
-                    j = sorted_index[s]
-                    if j == i:
-                        continue
-                    if inv_mass[i] + inv_mass[j] == 0.0:
-                        continue
-                    dx = position[j, 0] - xi
-                    dy = position[j, 1] - yi
-                    dz = position[j, 2] - zi
-                    reach = ri + radius[j]
-                    if dx * dx + dy * dy + dz * dz >= reach * reach:
-                        continue
-                    if body_id[j] == bi:
-                        if body_self_contact[bi] == 0:
-                            continue
-                        if is_bonded(i, j, bond_ptr, bond_partner, bond_count):
-                            continue
-                    if count < capacity:
-                        hist_partner_new[i, count] = j
-                        count += 1
-                    else:
-                        overflow[i] = 1
-    # Insertion sort by partner id: a summation order independent of cells and threads.
-    for a in range(1, count):
-        key = hist_partner_new[i, a]
-        b = a - 1
-        while b >= 0 and hist_partner_new[i, b] > key:
-            hist_partner_new[i, b + 1] = hist_partner_new[i, b]
-            b -= 1
-        hist_partner_new[i, b + 1] = key
-    hist_count_new[i] = count
-    old = 0
-    n_old = hist_count_old[i]
-    fx = 0.0
-    fy = 0.0
-    fz = 0.0
-    wfx = 0.0
-    wfy = 0.0
-    wfz = 0.0
-    tx = 0.0
-    ty = 0.0
-    tz = 0.0
-    for a in range(count):
-        key = hist_partner_new[i, a]
-        if key < 0:
-            p = -1 - key
-            nx = -plane_normal[p, 0]
-            ny = -plane_normal[p, 1]
-            nz = -plane_normal[p, 2]
-            gap = (
-                (xi - plane_point[p, 0]) * plane_normal[p, 0]
-                + (yi - plane_point[p, 1]) * plane_normal[p, 1]
-                + (zi - plane_point[p, 2]) * plane_normal[p, 2]
-            )
-            delta = ri - gap
-            rj = math.inf
-            r_star = ri
-            e_star = 1.0 / compliance[i]
-            g_star = 1.0 / shear_compliance[i]
-            m_star = 1.0 / inv_mass[i]
-            vjx = 0.0
-            vjy = 0.0
-            vjz = 0.0
-            smaller = ri
-        else:
-            j = key
-            dx = position[j, 0] - xi
-            dy = position[j, 1] - yi
-            dz = position[j, 2] - zi
-            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
-            nx = dx / dist
-            ny = dy / dist
-            nz = dz / dist
-            rj = radius[j]
-            delta = ri + rj - dist
-            r_star = ri * rj / (ri + rj)
-            e_star = 1.0 / (compliance[i] + compliance[j])
-            g_star = 1.0 / (shear_compliance[i] + shear_compliance[j])
-            m_star = 1.0 / (inv_mass[i] + inv_mass[j])
-            # Velocity of j's surface at the contact point: lever -(r_j - delta/2) n.
-            lj = -(rj - 0.5 * delta)
-            ljx = lj * nx
-            ljy = lj * ny
-            ljz = lj * nz
-            vjx = velocity[j, 0] + (omega[j, 1] * ljz - omega[j, 2] * ljy)
-            vjy = velocity[j, 1] + (omega[j, 2] * ljx - omega[j, 0] * ljz)
-            vjz = velocity[j, 2] + (omega[j, 0] * ljy - omega[j, 1] * ljx)
-            smaller = min(ri, rj)
-        if delta / smaller > max_overlap[i]:
-            max_overlap[i] = delta / smaller
-            max_overlap_partner[i] = key
-        li = ri - 0.5 * delta
-        lix = li * nx
-        liy = li * ny
-        liz = li * nz
-        vix = velocity[i, 0] + (omega[i, 1] * liz - omega[i, 2] * liy)
-        viy = velocity[i, 1] + (omega[i, 2] * lix - omega[i, 0] * liz)
-        viz = velocity[i, 2] + (omega[i, 0] * liy - omega[i, 1] * lix)
-        # Relative velocity of i's contact point with respect to j's.
-        ux = vix - vjx
-        uy = viy - vjy
-        uz = viz - vjz
-        delta_dot = ux * nx + uy * ny + uz * nz
-        f_n = normal_force(law, delta, delta_dot, e_star, r_star, m_star, linear_stiffness,
-            damping)
-        utx = ux - delta_dot * nx
-        uty = uy - delta_dot * ny
-        utz = uz - delta_dot * nz
-        # Spring from the previous evaluation (both lists sorted: a moving pointer).
-        while old < n_old and hist_partner_old[i, old] < key:
-            old += 1
-        sx = 0.0
-        sy = 0.0
-        sz = 0.0
-        if old < n_old and hist_partner_old[i, old] == key:
-            sx = hist_xi_old[i, old, 0]
-            sy = hist_xi_old[i, old, 1]
-            sz = hist_xi_old[i, old, 2]
-            # Rotate onto the current tangent plane, keeping the magnitude.
-            norm_old = math.sqrt(sx * sx + sy * sy + sz * sz)
-            sn = sx * nx + sy * ny + sz * nz
-            sx -= sn * nx
-            sy -= sn * ny
-            sz -= sn * nz
-            norm_new = math.sqrt(sx * sx + sy * sy + sz * sz)
-            if norm_new > 0.0:
-                scale = norm_old / norm_new
-                sx *= scale
-                sy *= scale
-                sz *= scale
-        sx += utx * dt
-        sy += uty * dt
-        sz += utz * dt
-        k_t = tangential_stiffness(law, delta, g_star, r_star, linear_stiffness,
-            stiffness_ratio)
-        c_t = tangential_damping(law, delta, k_t, m_star, damping)
-        ftx = -k_t * sx - c_t * utx
-        fty = -k_t * sy - c_t * uty
-        ftz = -k_t * sz - c_t * utz
-        ft_norm = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
-        scale = coulomb_scale(ft_norm, f_n, friction)
-        if scale < 1.0:
-            ftx *= scale
-            fty *= scale
-            ftz *= scale
-            # Sliding: the spring holds the Coulomb force.
-            if k_t > 0.0:
-                sx = -ftx / k_t
-                sy = -fty / k_t
-                sz = -ftz / k_t
-        hist_xi_new[i, a, 0] = sx
-        hist_xi_new[i, a, 1] = sy
-        hist_xi_new[i, a, 2] = sz
-        # Force on i: normal repulsion along -n plus the tangential force.
-        cfx = -f_n * nx + ftx
-        cfy = -f_n * ny + fty
-        cfz = -f_n * nz + ftz
-        fx += cfx
-        fy += cfy
-        fz += cfz
-        if key < 0:
-            wfx += cfx
-            wfy += cfy
-            wfz += cfz
-        tx += liy * cfz - liz * cfy
-        ty += liz * cfx - lix * cfz
-        tz += lix * cfy - liy * cfx
-    force[i, 0] = fx
-    force[i, 1] = fy
-    force[i, 2] = fz
-    wall_force[i, 0] = wfx
-    wall_force[i, 1] = wfy
-    wall_force[i, 2] = wfz
-    torque[i, 0] = tx
-    torque[i, 1] = ty
-    torque[i, 2] = tz
 
 
 def compute_contact_forces(

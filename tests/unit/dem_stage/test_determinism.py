@@ -8,10 +8,13 @@ import sys
 from pathlib import Path
 
 CASE = Path(__file__).with_name("determinism_case.py")
+ROOT = CASE.parents[3]
 
 
 def _run(threads: int) -> str:
-    env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
+    # The tree under test first on the path (a script's own folder is sys.path[0], not the root).
+    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
+    env = dict(os.environ, NUMBA_NUM_THREADS=str(threads), PYTHONPATH=path)
     out = subprocess.run(
         [sys.executable,
             str(CASE)], env=env, capture_output=True, text=True, check=True, timeout=600
