@@ -27,7 +27,7 @@ are solved as
 i.e. with the SPH's own pressure, gravity and viscous terms unchanged and neglecting
 
 - the added mass c_A = gamma (1 - n)/n (van Gent: gamma = 0.34) and the 1/n on the local
-  inertia: in a zone the water answers a change of head about (1 + c_A)/n (about 3 at n = 0.4)
+  inertia: in a zone the water answers a change of head about (1 + c_A)/n (about 4 at n = 0.4)
   times too fast. The time scale of that answer is 1/(a + 2 b |q|), below 0.1 s for rubble
   under a tsunami's seepage speeds, against wave periods of minutes;
 - the 1/n^2 on the convective term and the 1/n on the macroscopic viscous term (both small
