@@ -12,7 +12,8 @@ STAMP := $(VENV)/.installed
 # other backend kernels it inlines, so the cache directory is keyed by a digest of all of them:
 # an edit there compiles afresh instead of running stale physics (`make clean` removes old keys)
 KERNEL_SOURCES := $(sort $(wildcard sph_core/*_math.py sph_core/backends/*.py \
-  dem_stage/*_math.py dem_stage/backends/*.py coupling/*_math.py coupling/backends/*.py))
+  dem_stage/*_math.py dem_stage/backends/*.py coupling/*_math.py coupling/backends/*.py \
+  particles/*.py dem_stage/status.py))
 KERNEL_DIGEST := $(shell cat $(KERNEL_SOURCES) | sha256sum | cut -c1-16)
 export NUMBA_CACHE_DIR := $(CURDIR)/.numba_cache/$(KERNEL_DIGEST)
 # pip -q still shows the build backend's notes; this one (an editable install) says nothing useful

@@ -6,18 +6,16 @@ the slot ``s``. Each thread writes only the slot, id or body it owns; per-body s
 body's contiguous id range in id order, so results do not depend on the thread count or on the
 cell order.
 
-Body kinds: ``FIXED`` (never moves), ``PRESCRIBED`` (wall or plate with imposed velocity), ``DEM``
-(kinematics from a ``dem_stage`` sphere, one sphere per solid particle).
+Body kinds (``particles.motion``, the codes of the DEM bodies too): ``FIXED`` (never moves),
+``PRESCRIBED`` (wall or plate with imposed velocity), ``DEM`` (kinematics from a ``dem_stage``
+sphere, one sphere per solid particle).
 """
 
 from numba import njit, prange
 
 from coupling import coupling_math
+from particles.motion import DEM, FIXED, PRESCRIBED  # the one set of motion codes
 from sph_core.backends.cpu import min_image as _min_image  # the SPH grid's minimum image
-
-FIXED = 0
-PRESCRIBED = 1
-DEM = 2
 
 _jit_inline = njit(inline="always", cache=True)
 rigid_point_velocity = _jit_inline(coupling_math.rigid_point_velocity)

@@ -1,11 +1,15 @@
-"""CPU backend of the DEM stage: numba ``prange`` shells around the scalar physics in ``*_math``.
+"""CPU backend of the DEM stage: numba ``prange`` loops over ``kernel_rows``.
 
-Every parallel loop is in gather form: iteration i writes only the rows it owns (sphere i, body i,
-element i), and whatever is summed per particle is summed in a fixed order (contacts sorted by the
-partner's global id, element contributions through a fixed transposed index). Results are therefore
-bitwise identical for any number of threads. Kernels do not allocate; capacities are checked by
-flags that the orchestrator reads after the launch. One compiled signature per kernel (all floats
-float64, all indices int64, flags uint8).
+Every parallel loop runs ``kernel_rows.<kernel>_row(i, ...)`` for its iteration i, the function
+the CUDA backend runs in its thread i (compiled here with ``numba.njit``, inlined but for the rows
+of ``kernel_rows.CALLED_ON_CPU``), so the physics is written once. Iteration i writes only the
+rows it owns (sphere i, body b, element e), and whatever is summed per particle is summed in a
+fixed order (contacts sorted by the partner's global id, element contributions through a fixed
+transposed index). Results are therefore bitwise identical for any number of threads. Kernels do
+not allocate; capacities are checked by flags that the orchestrator reads after the launch. One
+compiled signature per kernel (all floats float64, all indices int64, flags uint8). The cell sort
+and the small reductions are those of ``particles.cpu``; ``advance_substeps`` runs whole
+sub-steps in one compiled call.
 """
 
 from __future__ import annotations
@@ -23,81 +27,29 @@ import numba
 import numpy as np
 from numba import prange
 
-from particles.compile import compile_in_order
+from particles import cpu as grid
+from particles.motion import ELASTIC, FIXED, FREE, PRESCRIBED  # noqa: F401 (re-exported)
 
-from .. import failure_math, qdem_math, rigid_math
 from . import kernel_rows
 
-_jit_inline = numba.njit(inline="always", cache=True)
-_rows = compile_in_order(_jit_inline, kernel_rows.COMPILE_ORDER[:-1])
-# Called, not inlined: numba's inliner refuses a callee with this many arguments.
-compute_contact_forces_row = compile_in_order(numba.njit(cache=True), kernel_rows.COMPILE_ORDER[-1:],
-                                              _rows)["compute_contact_forces_row"]
-_failure_index = _jit_inline(failure_math.failure_index)
-_softening_damage = _jit_inline(failure_math.softening_damage)
-_principal_stresses = _jit_inline(failure_math.principal_stresses)
-_tetra_forces = _jit_inline(qdem_math.tetra_forces)
-_mass_weighted_mean = _jit_inline(qdem_math.mass_weighted_mean)
-_quat_rotate = _jit_inline(rigid_math.quat_rotate)
-_quat_rotate_inverse = _jit_inline(rigid_math.quat_rotate_inverse)
-_quat_multiply = _jit_inline(rigid_math.quat_multiply)
-_free_rotor_substep = _jit_inline(rigid_math.free_rotor_substep)
-_body_angular_momentum = _jit_inline(rigid_math.body_angular_momentum)
-_momentum_from_body_torque = _jit_inline(rigid_math.momentum_from_body_torque)
-_rotation_quaternion = _jit_inline(rigid_math.rotation_quaternion)
+_rows = kernel_rows.compile_rows(numba.njit(inline="always", cache=True), numba.njit(cache=True))
+compute_contact_forces_row = _rows["compute_contact_forces_row"]
+compute_element_forces_row = _rows["compute_element_forces_row"]
+gather_particle_forces_row = _rows["gather_particle_forces_row"]
+kick_particles_row = _rows["kick_particles_row"]
+drift_particles_row = _rows["drift_particles_row"]
+reduce_body_loads_row = _rows["reduce_body_loads_row"]
+reduce_elastic_bodies_row = _rows["reduce_elastic_bodies_row"]
+reduce_body_contact_forces_row = _rows["reduce_body_contact_forces_row"]
+kick_bodies_row = _rows["kick_bodies_row"]
+drift_bodies_row = _rows["drift_bodies_row"]
+update_body_spheres_row = _rows["update_body_spheres_row"]
 
-# Body motion codes (one per body, never per sphere).
-FREE = 0
-FIXED = 1
-PRESCRIBED = 2
-ELASTIC = 3
-
-
-@numba.njit(parallel=True, cache=True)
-def compute_cell_index(position, active, origin, inv_cell, n_cx, n_cy, n_cz, cell_of):
-    """Cell of each active sphere (-1 when inactive).
-
-    Args:
-        position: sphere centres, shape (n, 3) [m].
-        active: 1 if the sphere takes part in contact, shape (n,) uint8.
-        origin: lower corner of the grid, shape (3,) [m].
-        inv_cell: 1 / cell edge [1/m].
-        n_cx, n_cy, n_cz: cells per axis.
-        cell_of: output cell index, shape (n,) int64.
-    """
-    for i in prange(position.shape[0]):
-        if active[i] == 0:
-            cell_of[i] = -1
-            continue
-        cx = min(max(int((position[i, 0] - origin[0]) * inv_cell), 0), n_cx - 1)
-        cy = min(max(int((position[i, 1] - origin[1]) * inv_cell), 0), n_cy - 1)
-        cz = min(max(int((position[i, 2] - origin[2]) * inv_cell), 0), n_cz - 1)
-        cell_of[i] = (cx * n_cy + cy) * n_cz + cz
-
-
-@numba.njit(cache=True)
-def sort_by_cell(cell_of, cell_start, cell_fill, sorted_index):
-    """Counting sort of the spheres by cell (stable: ascending global id inside a cell).
-
-    Args:
-        cell_of: cell of each sphere or -1, shape (n,) int64.
-        cell_start: output CSR offsets, shape (n_cells + 1,) int64.
-        cell_fill: scratch, shape (n_cells + 1,) int64.
-        sorted_index: output sphere ids grouped by cell, shape (n,) int64 (tail unused).
-    """
-    cell_start[:] = 0
-    for i in range(cell_of.shape[0]):
-        c = cell_of[i]
-        if c >= 0:
-            cell_start[c + 1] += 1
-    for c in range(cell_start.shape[0] - 1):
-        cell_start[c + 1] += cell_start[c]
-    cell_fill[:] = cell_start
-    for i in range(cell_of.shape[0]):
-        c = cell_of[i]
-        if c >= 0:
-            sorted_index[cell_fill[c]] = i
-            cell_fill[c] += 1
+#: Cell of each active sphere, -1 when inactive (``particles.cpu.compute_cell_index``).
+compute_cell_index = grid.compute_cell_index
+#: Stable counting sort of the spheres by cell (``particles.cpu.counting_sort``; arguments
+#: ``cell_of, cell_start, cell_fill, sorted_index``).
+sort_by_cell = grid.counting_sort
 
 
 @numba.njit(parallel=True, cache=True)
@@ -210,32 +162,8 @@ def reduce_body_loads(
         body_force, body_torque: outputs, shape (nb, 3) [N], [N m].
     """
     for b in prange(body_position.shape[0]):
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        for k in range(body_sphere_ptr[b], body_sphere_ptr[b + 1]):
-            s = body_sphere[k]
-            sfx = contact_force[s, 0] + external_force[s, 0]
-            sfy = contact_force[s, 1] + external_force[s, 1]
-            sfz = contact_force[s, 2] + external_force[s, 2]
-            rx = position[s, 0] - body_position[b, 0]
-            ry = position[s, 1] - body_position[b, 1]
-            rz = position[s, 2] - body_position[b, 2]
-            fx += sfx
-            fy += sfy
-            fz += sfz
-            tx += ry * sfz - rz * sfy + contact_torque[s, 0]
-            ty += rz * sfx - rx * sfz + contact_torque[s, 1]
-            tz += rx * sfy - ry * sfx + contact_torque[s, 2]
-        body_force[b, 0] = fx
-        body_force[b, 1] = fy
-        body_force[b, 2] = fz
-        body_torque[b, 0] = tx
-        body_torque[b, 1] = ty
-        body_torque[b, 2] = tz
+        reduce_body_loads_row(b, body_sphere_ptr, body_sphere, position, contact_force,
+            contact_torque, external_force, body_position, body_force, body_torque)
 
 
 @numba.njit(parallel=True, cache=True)
@@ -252,14 +180,8 @@ def reduce_elastic_bodies(elastic_sphere_ptr, elastic_sphere, mass, body_mass, p
         body_position, body_velocity: outputs, rows of QDEM bodies, shape (nb, 3).
     """
     for b in prange(body_mass.shape[0]):
-        lo = elastic_sphere_ptr[b]
-        hi = elastic_sphere_ptr[b + 1]
-        if lo == hi:
-            continue
-        inv = 1.0 / body_mass[b]
-        for a in range(3):
-            body_position[b, a] = _mass_weighted_mean(lo, hi, elastic_sphere, mass, inv, position, a)
-            body_velocity[b, a] = _mass_weighted_mean(lo, hi, elastic_sphere, mass, inv, velocity, a)
+        reduce_elastic_bodies_row(b, elastic_sphere_ptr, elastic_sphere, mass, body_mass, position,
+            velocity, body_position, body_velocity)
 
 
 @numba.njit(parallel=True, cache=True)
@@ -285,34 +207,9 @@ def reduce_body_contact_forces(
         contact_peak_time: in/out time of the largest |F_c| since the start, shape (nb,) [s].
     """
     for b in prange(body_contact_force.shape[0]):
-        cx = 0.0
-        cy = 0.0
-        cz = 0.0
-        wx = 0.0
-        wy = 0.0
-        wz = 0.0
-        for k in range(body_sphere_ptr[b], body_sphere_ptr[b + 1]):
-            s = body_sphere[k]
-            cx += contact_force[s, 0] - wall_force[s, 0]
-            cy += contact_force[s, 1] - wall_force[s, 1]
-            cz += contact_force[s, 2] - wall_force[s, 2]
-            wx += wall_force[s, 0]
-            wy += wall_force[s, 1]
-            wz += wall_force[s, 2]
-        body_contact_force[b, 0] = cx
-        body_contact_force[b, 1] = cy
-        body_contact_force[b, 2] = cz
-        body_wall_force[b, 0] = wx
-        body_wall_force[b, 1] = wy
-        body_wall_force[b, 2] = wz
-        f_c = math.sqrt(cx * cx + cy * cy + cz * cz)
-        f_w = math.sqrt(wx * wx + wy * wy + wz * wz)
-        contact_peak[b, 0] = max(contact_peak[b, 0], f_c)
-        contact_peak[b, 1] = max(contact_peak[b, 1], f_w)
-        if f_c > contact_peak_run[b, 0]:
-            contact_peak_run[b, 0] = f_c
-            contact_peak_time[b] = time
-        contact_peak_run[b, 1] = max(contact_peak_run[b, 1], f_w)
+        reduce_body_contact_forces_row(b, body_sphere_ptr, body_sphere, contact_force, wall_force,
+            time, body_contact_force, body_wall_force, contact_peak, contact_peak_run,
+            contact_peak_time)
 
 
 @numba.njit(parallel=True, cache=True)
@@ -340,40 +237,9 @@ def compute_element_forces(
         failure: output failure index of the elastic (undamaged) stress, shape (ne,) [-].
     """
     for e in prange(tetrahedra.shape[0]):
-        if alive[e] == 0:
-            for a in range(4):
-                element_force[e, a, 0] = 0.0
-                element_force[e, a, 1] = 0.0
-                element_force[e, a, 2] = 0.0
-            for a in range(6):
-                element_stress[e, a] = 0.0
-            failure[e] = 0.0
-            continue
-        stress = element_stress[e]
-        _tetra_forces(
-            position, velocity, tetrahedra[e], dm_inv[e], volume[e], lam[e], mu[e], tau[e],
-            element_force[e], stress,
-        )
-        if criterion[e] < 0:
-            failure[e] = 0.0
-        else:
-            s1, s2, s3 = _principal_stresses(
-                stress[0], stress[1], stress[2], stress[3], stress[4], stress[5]
-            )
-            index = _failure_index(
-                s1, s3, tensile_strength[e], compressive_strength[e], criterion[e]
-            )
-            failure[e] = index
-            d = max(damage[e], _softening_damage(index, ultimate[e]))
-            damage[e] = d
-            if ultimate[e] > 1.0 and d > 0.0:  # a softening quadruple carries (1 - D) of it
-                keep = 1.0 - d
-                for a in range(4):
-                    element_force[e, a, 0] *= keep
-                    element_force[e, a, 1] *= keep
-                    element_force[e, a, 2] *= keep
-                for a in range(6):
-                    stress[a] *= keep
+        compute_element_forces_row(e, position, velocity, tetrahedra, alive, dm_inv, volume, lam,
+            mu, tau, tensile_strength, compressive_strength, criterion, ultimate, damage,
+            element_force, element_stress, failure)
 
 
 @numba.njit(parallel=True, cache=True)
@@ -393,22 +259,8 @@ def gather_particle_forces(
         total_force: output, shape (n, 3) [N] (rows of QDEM particles only).
     """
     for k in prange(particles.shape[0]):
-        i = particles[k]
-        fx = contact_force[i, 0] + external_force[i, 0]
-        fy = contact_force[i, 1] + external_force[i, 1]
-        fz = contact_force[i, 2] + external_force[i, 2]
-        for m in range(node_element_ptr[k], node_element_ptr[k + 1]):
-            slot = node_element_slot[m]
-            e = slot // 4
-            if alive[e] == 0:
-                continue
-            a = slot - 4 * e
-            fx += element_force[e, a, 0]
-            fy += element_force[e, a, 1]
-            fz += element_force[e, a, 2]
-        total_force[i, 0] = fx
-        total_force[i, 1] = fy
-        total_force[i, 2] = fz
+        gather_particle_forces_row(k, particles, node_element_ptr, node_element_slot, alive,
+            element_force, contact_force, external_force, total_force)
 
 
 @numba.njit(parallel=True, cache=True)
@@ -423,36 +275,15 @@ def kick_particles(particles, fixed, total_force, mass, gravity, drag, dt_half, 
         velocity: in/out, shape (n, 3) [m/s].
     """
     for k in prange(particles.shape[0]):
-        i = particles[k]
-        if fixed[i] == 1:
-            velocity[i, 0] = 0.0
-            velocity[i, 1] = 0.0
-            velocity[i, 2] = 0.0
-            continue
-        inv_m = 1.0 / mass[i]
-        for a in range(3):
-            accel = total_force[i, a] * inv_m + gravity[a] - drag * velocity[i, a]
-            velocity[i, a] += accel * dt_half
-        if planar:
-            velocity[i, 2] = 0.0
+        kick_particles_row(k, particles, fixed, total_force, mass, gravity, drag, dt_half, planar,
+            velocity)
 
 
 @numba.njit(parallel=True, cache=True)
 def drift_particles(particles, fixed, velocity, dt, position):
     """Drift of QDEM particles: ``x += v dt`` (fixed particles stay)."""
     for k in prange(particles.shape[0]):
-        i = particles[k]
-        if fixed[i] == 1:
-            continue
-        position[i, 0] += velocity[i, 0] * dt
-        position[i, 1] += velocity[i, 1] * dt
-        position[i, 2] += velocity[i, 2] * dt
-
-
-@numba.njit(inline="always", cache=True)
-def _space_omega(q0, q1, q2, q3, p0, p1, p2, p3, ix, iy, iz):
-    lx, ly, lz = _body_angular_momentum((q0, q1, q2, q3), (p0, p1, p2, p3))
-    return _quat_rotate(q0, q1, q2, q3, lx / ix, ly / iy, lz / iz)
+        drift_particles_row(k, particles, fixed, velocity, dt, position)
 
 
 @numba.njit(parallel=True, cache=True)
@@ -475,65 +306,8 @@ def kick_bodies(
         velocity, omega: in/out, shape (nb, 3) [m/s], [rad/s] (omega in the space frame).
     """
     for b in prange(motion.shape[0]):
-        if motion[b] != FREE:
-            continue
-        inv_m = 1.0 / mass[b]
-        for a in range(3):
-            velocity[b, a] += (body_force[b, a] * inv_m + gravity[a]) * dt_half
-        if planar:
-            velocity[b, 2] = 0.0
-            omega[b, 0] = 0.0
-            omega[b, 1] = 0.0
-            omega[b, 2] += body_torque[b, 2] / inertia_z[b] * dt_half
-            continue
-        q0 = quaternion[b, 0]
-        q1 = quaternion[b, 1]
-        q2 = quaternion[b, 2]
-        q3 = quaternion[b, 3]
-        tx, ty, tz = _quat_rotate_inverse(
-            q0, q1, q2, q3, body_torque[b, 0], body_torque[b, 1], body_torque[b, 2]
-        )
-        dp = _momentum_from_body_torque((q0, q1, q2, q3), tx, ty, tz)
-        for a in range(4):
-            momentum[b, a] += dt_half * dp[a]
-        wx, wy, wz = _space_omega(
-            q0, q1, q2, q3, momentum[b, 0], momentum[b, 1], momentum[b, 2], momentum[b, 3],
-            inertia[b, 0], inertia[b, 1], inertia[b, 2],
-        )
-        omega[b, 0] = wx
-        omega[b, 1] = wy
-        omega[b, 2] = wz
-
-
-@numba.njit(cache=True)
-def _rotate_body(b, kind, planar, dt, inertia, quaternion, momentum, omega):
-    # A called (not inlined) helper: numba's parfor array analysis cannot follow the re-bound
-    # quaternion tuples when this is inlined in the prange body.
-    q = (quaternion[b, 0], quaternion[b, 1], quaternion[b, 2], quaternion[b, 3])
-    if kind == PRESCRIBED or planar:
-        r = _rotation_quaternion(omega[b, 0], omega[b, 1], omega[b, 2], dt)
-        qr = _quat_multiply(r[0], r[1], r[2], r[3], q[0], q[1], q[2], q[3])
-        norm = math.sqrt(qr[0] * qr[0] + qr[1] * qr[1] + qr[2] * qr[2] + qr[3] * qr[3])
-        for a in range(4):
-            quaternion[b, a] = qr[a] / norm
-        return
-    p = (momentum[b, 0], momentum[b, 1], momentum[b, 2], momentum[b, 3])
-    half = 0.5 * dt
-    qa, pa = _free_rotor_substep(3, half, inertia[b, 2], q, p)
-    qb, pb = _free_rotor_substep(2, half, inertia[b, 1], qa, pa)
-    qc, pc = _free_rotor_substep(1, dt, inertia[b, 0], qb, pb)
-    qd, pd = _free_rotor_substep(2, half, inertia[b, 1], qc, pc)
-    qe, pe = _free_rotor_substep(3, half, inertia[b, 2], qd, pd)
-    for a in range(4):
-        quaternion[b, a] = qe[a]
-        momentum[b, a] = pe[a]
-    wx, wy, wz = _space_omega(
-        qe[0], qe[1], qe[2], qe[3], pe[0], pe[1], pe[2], pe[3], inertia[b, 0], inertia[b, 1],
-        inertia[b, 2],
-    )
-    omega[b, 0] = wx
-    omega[b, 1] = wy
-    omega[b, 2] = wz
+        kick_bodies_row(b, motion, body_force, body_torque, mass, inertia, inertia_z, gravity,
+            dt_half, planar, quaternion, momentum, velocity, omega)
 
 
 @numba.njit(parallel=True, cache=True)
@@ -551,12 +325,8 @@ def drift_bodies(motion, inertia, dt, planar, position, quaternion, momentum, ve
         position, quaternion, momentum, velocity, omega: body state (in/out).
     """
     for b in prange(motion.shape[0]):
-        kind = motion[b]
-        if kind == FIXED or kind == ELASTIC:
-            continue
-        for a in range(3):
-            position[b, a] += velocity[b, a] * dt
-        _rotate_body(b, kind, planar, dt, inertia, quaternion, momentum, omega)
+        drift_bodies_row(b, motion, inertia, dt, planar, position, quaternion, momentum, velocity,
+            omega)
 
 
 @numba.njit(parallel=True, cache=True)
@@ -574,25 +344,8 @@ def update_body_spheres(
         position, velocity, omega: outputs for the rigid spheres, shape (n, 3).
     """
     for k in prange(rigid_spheres.shape[0]):
-        s = rigid_spheres[k]
-        b = body_id[s]
-        rx, ry, rz = _quat_rotate(
-            body_quaternion[b, 0], body_quaternion[b, 1], body_quaternion[b, 2],
-            body_quaternion[b, 3],
-            body_offset[s, 0], body_offset[s, 1], body_offset[s, 2],
-        )
-        wx = body_omega[b, 0]
-        wy = body_omega[b, 1]
-        wz = body_omega[b, 2]
-        position[s, 0] = body_position[b, 0] + rx
-        position[s, 1] = body_position[b, 1] + ry
-        position[s, 2] = body_position[b, 2] + rz
-        velocity[s, 0] = body_velocity[b, 0] + (wy * rz - wz * ry)
-        velocity[s, 1] = body_velocity[b, 1] + (wz * rx - wx * rz)
-        velocity[s, 2] = body_velocity[b, 2] + (wx * ry - wy * rx)
-        omega[s, 0] = wx
-        omega[s, 1] = wy
-        omega[s, 2] = wz
+        update_body_spheres_row(k, rigid_spheres, body_id, body_offset, body_position,
+            body_quaternion, body_velocity, body_omega, position, velocity, omega)
 
 
 def to_device(array: np.ndarray, dtype=None) -> np.ndarray:
@@ -800,12 +553,10 @@ def advance_substeps(
                 c_old, p_old, x_old, c_new, p_new, x_new, contact_force, contact_torque,
                 overflow, max_overlap, max_overlap_partner, wall_force,
             )
-            for i in range(overflow.shape[0]):
-                if overflow[i] != 0:
-                    return step, SUBSTEPS_OVERFLOW, swaps, contacts, time
+            if grid.any_nonzero(overflow):
+                return step, SUBSTEPS_OVERFLOW, swaps, contacts, time
             swaps += 1
-            for i in range(c_new.shape[0]):
-                contacts += c_new[i]
+            contacts += grid.sum_ints(c_new)
         if tetrahedra.shape[0] > 0:
             compute_element_forces(
                 position, velocity, tetrahedra, element_alive, element_dm_inv, element_volume,

@@ -1,20 +1,17 @@
-"""CUDA backend of the DEM stage: numba-cuda shells around the scalar physics in ``*_math``.
+"""CUDA backend of the DEM stage: numba-cuda launch shells around ``kernel_rows``.
 
-The same kernel names and signatures as ``dem_stage.backends.cpu`` for the contact step, the QDEM
-element step and the rigid bodies (loads, kick, NO_SQUISH drift, sphere update; one thread per
-body loops over its sphere range). Each public function launches a ``@cuda.jit`` kernel in which
-thread i writes only the rows it owns (sphere i, element e, QDEM particle k, body b), in the
-summation order of the CPU loop (contacts sorted by partner id, element contributions through the
-fixed transposed index), so float64 results agree with the CPU backend to round-off. The contact
-laws, failure criteria, quadruple forces and rotations are the functions of ``contact_math``,
-``failure_math``, ``qdem_math`` and ``rigid_math`` compiled with ``cuda.jit(device=True)``; no
-physics is re-written here. The interaction kernels use no atomics; the cell sort is a device
-counting sort (histogram and scatter with atomics, then a per-cell insertion sort by id, which
-restores exactly the stable order of the CPU sort). ``sphere_status`` and ``note_overflow`` are
-single-block reductions with no CPU twin: a GPU ``DemSystem.advance`` reads back one small status
-array instead of checking flags after every sub-step. ``collect_struck_contacts`` (the contact
-rows of a struck body for the impact bookkeeping; an integer atomic picks each row's slot, the
-host sorts the rows) has no CPU twin either: the CPU system gathers the same rows with numpy.
+The same kernel names and arguments as ``dem_stage.backends.cpu``. Each public function launches a
+``@cuda.jit`` kernel whose thread i runs ``kernel_rows.<kernel>_row(i, ...)``, the function the
+CPU loop runs for its iteration i, compiled here with ``cuda.jit(device=True)`` together with the
+``*_math`` functions it calls: the physics and the summation orders (contacts by partner id,
+element contributions through the fixed transposed index, a body's spheres in CSR order) are
+written once, so float64 results agree with the CPU backend to round-off. The cell sort, the
+flag reduction and the zero fill are those of ``particles.cuda``. The interaction kernels use no
+atomics. ``sphere_status`` (one block) has no CPU twin: a GPU ``DemSystem.advance`` reads back one
+small status array (``dem_stage.status``) instead of checking flags after every sub-step.
+``collect_struck_contacts`` (the contact rows of a struck body for the impact bookkeeping; an
+integer atomic picks each row's slot, the host sorts the rows) has no CPU twin either: the CPU
+system gathers the same rows with numpy.
 
 Arrays are device arrays with the CPU backend's shapes ((n, 3) rows per sphere). Importing this
 module imports ``numba.cuda``; the CPU path never imports it.
@@ -23,193 +20,43 @@ module imports ``numba.cuda``; the CPU path never imports it.
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
-from numba import cuda, float64, int64
+from numba import cuda, float64
 
-from particles.compile import compile_in_order
+from particles import cuda as grid
+from particles.cuda import SCAN_THREADS, THREADS_PER_BLOCK
+from particles.cuda import blocks as _blocks
+from particles.motion import ELASTIC, FIXED, FREE, PRESCRIBED  # noqa: F401 (re-exported)
 
-from .. import failure_math, qdem_math, rigid_math
+from ..status import LARGEST_RADIUS, LOWER, NON_FINITE, OVERFLOW, UPPER
 from . import kernel_rows
 
-SIMULATOR = os.environ.get("NUMBA_ENABLE_CUDASIM") == "1"
-THREADS_PER_BLOCK = 32 if SIMULATOR else 128
-SCAN_THREADS = 32 if SIMULATOR else 512
-
 _device = cuda.jit(device=True)
-compute_contact_forces_row = compile_in_order(_device, kernel_rows.COMPILE_ORDER)[
-    "compute_contact_forces_row"]
-failure_index = _device(failure_math.failure_index)
-softening_damage = _device(failure_math.softening_damage)
-principal_stresses = _device(failure_math.principal_stresses)
-tetra_forces = _device(qdem_math.tetra_forces)
-mass_weighted_mean = _device(qdem_math.mass_weighted_mean)
+_rows = kernel_rows.compile_rows(_device, _device)
+compute_contact_forces_row = _rows["compute_contact_forces_row"]
+compute_element_forces_row = _rows["compute_element_forces_row"]
+gather_particle_forces_row = _rows["gather_particle_forces_row"]
+kick_particles_row = _rows["kick_particles_row"]
+drift_particles_row = _rows["drift_particles_row"]
+reduce_body_loads_row = _rows["reduce_body_loads_row"]
+reduce_elastic_bodies_row = _rows["reduce_elastic_bodies_row"]
+reduce_body_contact_forces_row = _rows["reduce_body_contact_forces_row"]
+kick_bodies_row = _rows["kick_bodies_row"]
+drift_bodies_row = _rows["drift_bodies_row"]
+update_body_spheres_row = _rows["update_body_spheres_row"]
+
+#: Cell of each active sphere, -1 when inactive (``particles.cuda.compute_cell_index``).
+compute_cell_index = grid.compute_cell_index
+#: Stable counting sort of the spheres by cell (``particles.cuda.counting_sort``).
+sort_by_cell = grid.counting_sort
+#: Set ``overflow_seen[0] = 1`` if any sphere's contact list overflowed (stays set).
+note_overflow = grid.note_any_nonzero
+#: Set every element of a device array to zero (no host round trip).
+fill_zero = grid.fill_zero
 
 
-# Body motion codes, as in the CPU backend (one per body, never per sphere).
-FREE = 0
-FIXED = 1
-PRESCRIBED = 2
-ELASTIC = 3
-
-
-def _blocks(n: int, tpb: int = THREADS_PER_BLOCK) -> int:
-    return (n + tpb - 1) // tpb
-
-
-_scratch: dict[str, object] = {}
-
-
-def _buffer(name: str, size: int):
-    """A cached int64 device scratch buffer of at least ``size`` elements (for the scan)."""
-    buf = _scratch.get(name)
-    if buf is None or buf.shape[0] < size:
-        buf = cuda.device_array(max(size, 1), dtype=np.int64)
-        _scratch[name] = buf
-    return buf
-
-
-# ---- cell list ------------------------------------------------------------------------------------
-
-@cuda.jit
-def _cell_index_kernel(position, active, origin, inv_cell, n_cx, n_cy, n_cz, cell_of):
-    i = cuda.grid(1)
-    if i >= position.shape[0]:
-        return
-    if active[i] == 0:
-        cell_of[i] = -1
-        return
-    cx = min(max(int((position[i, 0] - origin[0]) * inv_cell), 0), n_cx - 1)
-    cy = min(max(int((position[i, 1] - origin[1]) * inv_cell), 0), n_cy - 1)
-    cz = min(max(int((position[i, 2] - origin[2]) * inv_cell), 0), n_cz - 1)
-    cell_of[i] = (cx * n_cy + cy) * n_cz + cz
-
-
-def compute_cell_index(position, active, origin, inv_cell, n_cx, n_cy, n_cz, cell_of) -> None:
-    """Cell of each active sphere (-1 when inactive).
-
-    Args:
-        position: sphere centres, shape (n, 3) [m].
-        active: 1 if the sphere takes part in contact, shape (n,) uint8.
-        origin: lower corner of the grid, shape (3,) [m].
-        inv_cell: 1 / cell edge [1/m].
-        n_cx, n_cy, n_cz: cells per axis.
-        cell_of: output cell index, shape (n,) int64.
-    """
-    n = position.shape[0]
-    if n:
-        _cell_index_kernel[_blocks(n), THREADS_PER_BLOCK](
-            position, active, origin, float(inv_cell), int(n_cx), int(n_cy), int(n_cz), cell_of)
-
-
-@cuda.jit
-def _zero_kernel(values):
-    i = cuda.grid(1)
-    if i < values.shape[0]:
-        values[i] = 0
-
-
-@cuda.jit
-def _histogram_kernel(cell_of, counts):
-    i = cuda.grid(1)
-    if i < cell_of.shape[0] and cell_of[i] >= 0:
-        cuda.atomic.add(counts, cell_of[i] + 1, 1)
-
-
-@cuda.jit
-def _scan_blocks_kernel(data, n, block_sums):
-    """Inclusive Hillis-Steele scan of each block of SCAN_THREADS values; block totals out."""
-    tmp = cuda.shared.array(SCAN_THREADS, int64)
-    t = cuda.threadIdx.x
-    i = cuda.blockIdx.x * SCAN_THREADS + t
-    tmp[t] = data[i] if i < n else 0
-    cuda.syncthreads()
-    offset = 1
-    while offset < SCAN_THREADS:
-        v = tmp[t - offset] if t >= offset else 0
-        cuda.syncthreads()
-        tmp[t] += v
-        cuda.syncthreads()
-        offset *= 2
-    if i < n:
-        data[i] = tmp[t]
-    if t == SCAN_THREADS - 1:
-        block_sums[cuda.blockIdx.x] = tmp[t]
-
-
-@cuda.jit
-def _add_block_offsets_kernel(data, n, block_sums):
-    b = cuda.blockIdx.x
-    i = b * SCAN_THREADS + cuda.threadIdx.x
-    if b > 0 and i < n:
-        data[i] += block_sums[b - 1]
-
-
-def _inclusive_scan(data, n: int, level: int = 0) -> None:
-    nb = _blocks(n, SCAN_THREADS)
-    sums = _buffer(f"scan{level}", nb)
-    _scan_blocks_kernel[nb, SCAN_THREADS](data, n, sums)
-    if nb > 1:
-        _inclusive_scan(sums, nb, level + 1)
-        _add_block_offsets_kernel[nb, SCAN_THREADS](data, n, sums)
-
-
-@cuda.jit
-def _copy_kernel(src, dst, n):
-    i = cuda.grid(1)
-    if i < n:
-        dst[i] = src[i]
-
-
-@cuda.jit
-def _scatter_kernel(cell_of, fill, sorted_index):
-    i = cuda.grid(1)
-    if i < cell_of.shape[0] and cell_of[i] >= 0:
-        slot = cuda.atomic.add(fill, cell_of[i], 1)
-        sorted_index[slot] = i
-
-
-@cuda.jit
-def _sort_cells_kernel(cell_start, n_cells, sorted_index):
-    """Insertion sort of each cell's entries by sphere id (the CPU sort's stable order)."""
-    c = cuda.grid(1)
-    if c >= n_cells:
-        return
-    lo = cell_start[c]
-    hi = cell_start[c + 1]
-    for k in range(lo + 1, hi):
-        v = sorted_index[k]
-        j = k - 1
-        while j >= lo and sorted_index[j] > v:
-            sorted_index[j + 1] = sorted_index[j]
-            j -= 1
-        sorted_index[j + 1] = v
-
-
-def sort_by_cell(cell_of, cell_start, cell_fill, sorted_index) -> None:
-    """Counting sort of the spheres by cell (stable: ascending global id inside a cell).
-
-    Args:
-        cell_of: cell of each sphere or -1, shape (n,) int64.
-        cell_start: output CSR offsets, shape (n_cells + 1,) int64.
-        cell_fill: scratch, shape (n_cells + 1,) int64.
-        sorted_index: output sphere ids grouped by cell, shape (n,) int64 (tail unused).
-    """
-    n = cell_of.shape[0]
-    m = cell_start.shape[0]
-    n_cells = m - 1
-    _zero_kernel[_blocks(m), THREADS_PER_BLOCK](cell_start)
-    if n == 0:
-        return
-    _histogram_kernel[_blocks(n), THREADS_PER_BLOCK](cell_of, cell_start)
-    _inclusive_scan(cell_start, m)
-    _copy_kernel[_blocks(m), THREADS_PER_BLOCK](cell_start, cell_fill, m)
-    _scatter_kernel[_blocks(n), THREADS_PER_BLOCK](cell_of, cell_fill, sorted_index)
-    _sort_cells_kernel[_blocks(n_cells), THREADS_PER_BLOCK](cell_start, n_cells, sorted_index)
-
-
-# ---- contacts -------------------------------------------------------------------------------------
+# ---- contacts ------------------------------------------------------------------------------------
 
 @cuda.jit
 def _contact_forces_kernel(
@@ -259,7 +106,7 @@ def compute_contact_forces(
     )
 
 
-# ---- QDEM quadruples ------------------------------------------------------------------------------
+# ---- QDEM quadruples -----------------------------------------------------------------------------
 
 @cuda.jit
 def _element_forces_kernel(
@@ -268,42 +115,10 @@ def _element_forces_kernel(
     element_stress, failure,
 ):
     e = cuda.grid(1)
-    if e >= tetrahedra.shape[0]:
-        return
-    if alive[e] == 0:
-        for a in range(4):
-            element_force[e, a, 0] = 0.0
-            element_force[e, a, 1] = 0.0
-            element_force[e, a, 2] = 0.0
-        for a in range(6):
-            element_stress[e, a] = 0.0
-        failure[e] = 0.0
-        return
-    stress = element_stress[e]
-    tetra_forces(
-        position, velocity, tetrahedra[e], dm_inv[e], volume[e], lam[e], mu[e], tau[e],
-        element_force[e], stress,
-    )
-    if criterion[e] < 0:
-        failure[e] = 0.0
-    else:
-        s1, s2, s3 = principal_stresses(
-            stress[0], stress[1], stress[2], stress[3], stress[4], stress[5]
-        )
-        index = failure_index(
-            s1, s3, tensile_strength[e], compressive_strength[e], criterion[e]
-        )
-        failure[e] = index
-        d = max(damage[e], softening_damage(index, ultimate[e]))
-        damage[e] = d
-        if ultimate[e] > 1.0 and d > 0.0:  # a softening quadruple carries (1 - D) of it
-            keep = 1.0 - d
-            for a in range(4):
-                element_force[e, a, 0] *= keep
-                element_force[e, a, 1] *= keep
-                element_force[e, a, 2] *= keep
-            for a in range(6):
-                stress[a] *= keep
+    if e < tetrahedra.shape[0]:
+        compute_element_forces_row(e, position, velocity, tetrahedra, alive, dm_inv, volume, lam,
+            mu, tau, tensile_strength, compressive_strength, criterion, ultimate, damage,
+            element_force, element_stress, failure)
 
 
 def compute_element_forces(
@@ -345,24 +160,9 @@ def _gather_particle_forces_kernel(
     external_force, total_force,
 ):
     k = cuda.grid(1)
-    if k >= particles.shape[0]:
-        return
-    i = particles[k]
-    fx = contact_force[i, 0] + external_force[i, 0]
-    fy = contact_force[i, 1] + external_force[i, 1]
-    fz = contact_force[i, 2] + external_force[i, 2]
-    for m in range(node_element_ptr[k], node_element_ptr[k + 1]):
-        slot = node_element_slot[m]
-        e = slot // 4
-        if alive[e] == 0:
-            continue
-        a = slot - 4 * e
-        fx += element_force[e, a, 0]
-        fy += element_force[e, a, 1]
-        fz += element_force[e, a, 2]
-    total_force[i, 0] = fx
-    total_force[i, 1] = fy
-    total_force[i, 2] = fz
+    if k < particles.shape[0]:
+        gather_particle_forces_row(k, particles, node_element_ptr, node_element_slot, alive,
+            element_force, contact_force, external_force, total_force)
 
 
 def gather_particle_forces(
@@ -393,20 +193,9 @@ def gather_particle_forces(
 def _kick_particles_kernel(particles, fixed, total_force, mass, gravity, drag, dt_half, planar,
                            velocity):
     k = cuda.grid(1)
-    if k >= particles.shape[0]:
-        return
-    i = particles[k]
-    if fixed[i] == 1:
-        velocity[i, 0] = 0.0
-        velocity[i, 1] = 0.0
-        velocity[i, 2] = 0.0
-        return
-    inv_m = 1.0 / mass[i]
-    for a in range(3):
-        accel = total_force[i, a] * inv_m + gravity[a] - drag * velocity[i, a]
-        velocity[i, a] += accel * dt_half
-    if planar:
-        velocity[i, 2] = 0.0
+    if k < particles.shape[0]:
+        kick_particles_row(k, particles, fixed, total_force, mass, gravity, drag, dt_half, planar,
+            velocity)
 
 
 def kick_particles(particles, fixed, total_force, mass, gravity, drag, dt_half, planar,
@@ -422,14 +211,8 @@ def kick_particles(particles, fixed, total_force, mass, gravity, drag, dt_half, 
 @cuda.jit
 def _drift_particles_kernel(particles, fixed, velocity, dt, position):
     k = cuda.grid(1)
-    if k >= particles.shape[0]:
-        return
-    i = particles[k]
-    if fixed[i] == 1:
-        return
-    position[i, 0] += velocity[i, 0] * dt
-    position[i, 1] += velocity[i, 1] * dt
-    position[i, 2] += velocity[i, 2] * dt
+    if k < particles.shape[0]:
+        drift_particles_row(k, particles, fixed, velocity, dt, position)
 
 
 def drift_particles(particles, fixed, velocity, dt, position) -> None:
@@ -440,16 +223,7 @@ def drift_particles(particles, fixed, velocity, dt, position) -> None:
                                                                 float(dt), position)
 
 
-# ---- rigid bodies ---------------------------------------------------------------------------------
-
-quat_rotate = _device(rigid_math.quat_rotate)
-quat_rotate_inverse = _device(rigid_math.quat_rotate_inverse)
-quat_multiply = _device(rigid_math.quat_multiply)
-free_rotor_substep = _device(rigid_math.free_rotor_substep)
-body_angular_momentum = _device(rigid_math.body_angular_momentum)
-momentum_from_body_torque = _device(rigid_math.momentum_from_body_torque)
-rotation_quaternion = _device(rigid_math.rotation_quaternion)
-
+# ---- rigid bodies --------------------------------------------------------------------------------
 
 @cuda.jit
 def _reduce_body_loads_kernel(
@@ -458,34 +232,9 @@ def _reduce_body_loads_kernel(
 ):
     # One thread per body, its spheres in the CSR order of the CPU loop (gather, no atomics).
     b = cuda.grid(1)
-    if b >= body_position.shape[0]:
-        return
-    fx = 0.0
-    fy = 0.0
-    fz = 0.0
-    tx = 0.0
-    ty = 0.0
-    tz = 0.0
-    for k in range(body_sphere_ptr[b], body_sphere_ptr[b + 1]):
-        s = body_sphere[k]
-        sfx = contact_force[s, 0] + external_force[s, 0]
-        sfy = contact_force[s, 1] + external_force[s, 1]
-        sfz = contact_force[s, 2] + external_force[s, 2]
-        rx = position[s, 0] - body_position[b, 0]
-        ry = position[s, 1] - body_position[b, 1]
-        rz = position[s, 2] - body_position[b, 2]
-        fx += sfx
-        fy += sfy
-        fz += sfz
-        tx += ry * sfz - rz * sfy + contact_torque[s, 0]
-        ty += rz * sfx - rx * sfz + contact_torque[s, 1]
-        tz += rx * sfy - ry * sfx + contact_torque[s, 2]
-    body_force[b, 0] = fx
-    body_force[b, 1] = fy
-    body_force[b, 2] = fz
-    body_torque[b, 0] = tx
-    body_torque[b, 1] = ty
-    body_torque[b, 2] = tz
+    if b < body_position.shape[0]:
+        reduce_body_loads_row(b, body_sphere_ptr, body_sphere, position, contact_force,
+            contact_torque, external_force, body_position, body_force, body_torque)
 
 
 def reduce_body_loads(
@@ -518,16 +267,9 @@ def _reduce_elastic_bodies_kernel(elastic_sphere_ptr, elastic_sphere, mass, body
                                   velocity, body_position, body_velocity):
     # One thread per body, its particles in the CSR order of the CPU loop (gather, no atomics).
     b = cuda.grid(1)
-    if b >= body_mass.shape[0]:
-        return
-    lo = elastic_sphere_ptr[b]
-    hi = elastic_sphere_ptr[b + 1]
-    if lo == hi:
-        return
-    inv = 1.0 / body_mass[b]
-    for a in range(3):
-        body_position[b, a] = mass_weighted_mean(lo, hi, elastic_sphere, mass, inv, position, a)
-        body_velocity[b, a] = mass_weighted_mean(lo, hi, elastic_sphere, mass, inv, velocity, a)
+    if b < body_mass.shape[0]:
+        reduce_elastic_bodies_row(b, elastic_sphere_ptr, elastic_sphere, mass, body_mass, position,
+            velocity, body_position, body_velocity)
 
 
 def reduce_elastic_bodies(elastic_sphere_ptr, elastic_sphere, mass, body_mass, position, velocity,
@@ -547,36 +289,10 @@ def _reduce_body_contact_forces_kernel(
 ):
     # One thread per body, its spheres in the CSR order of the CPU loop (gather, no atomics).
     b = cuda.grid(1)
-    if b >= body_contact_force.shape[0]:
-        return
-    cx = 0.0
-    cy = 0.0
-    cz = 0.0
-    wx = 0.0
-    wy = 0.0
-    wz = 0.0
-    for k in range(body_sphere_ptr[b], body_sphere_ptr[b + 1]):
-        s = body_sphere[k]
-        cx += contact_force[s, 0] - wall_force[s, 0]
-        cy += contact_force[s, 1] - wall_force[s, 1]
-        cz += contact_force[s, 2] - wall_force[s, 2]
-        wx += wall_force[s, 0]
-        wy += wall_force[s, 1]
-        wz += wall_force[s, 2]
-    body_contact_force[b, 0] = cx
-    body_contact_force[b, 1] = cy
-    body_contact_force[b, 2] = cz
-    body_wall_force[b, 0] = wx
-    body_wall_force[b, 1] = wy
-    body_wall_force[b, 2] = wz
-    f_c = math.sqrt(cx * cx + cy * cy + cz * cz)
-    f_w = math.sqrt(wx * wx + wy * wy + wz * wz)
-    contact_peak[b, 0] = max(contact_peak[b, 0], f_c)
-    contact_peak[b, 1] = max(contact_peak[b, 1], f_w)
-    if f_c > contact_peak_run[b, 0]:
-        contact_peak_run[b, 0] = f_c
-        contact_peak_time[b] = time
-    contact_peak_run[b, 1] = max(contact_peak_run[b, 1], f_w)
+    if b < body_contact_force.shape[0]:
+        reduce_body_contact_forces_row(b, body_sphere_ptr, body_sphere, contact_force, wall_force,
+            time, body_contact_force, body_wall_force, contact_peak, contact_peak_run,
+            contact_peak_time)
 
 
 def reduce_body_contact_forces(
@@ -597,49 +313,15 @@ def reduce_body_contact_forces(
         )
 
 
-@cuda.jit(device=True)
-def space_omega(q0, q1, q2, q3, p0, p1, p2, p3, ix, iy, iz):
-    """Space-frame angular velocity of a body from (q, p) and its principal moments [rad/s]."""
-    lx, ly, lz = body_angular_momentum((q0, q1, q2, q3), (p0, p1, p2, p3))
-    return quat_rotate(q0, q1, q2, q3, lx / ix, ly / iy, lz / iz)
-
-
 @cuda.jit
 def _kick_bodies_kernel(
     motion, body_force, body_torque, mass, inertia, inertia_z, gravity, dt_half, planar,
     quaternion, momentum, velocity, omega,
 ):
     b = cuda.grid(1)
-    if b >= motion.shape[0]:
-        return
-    if motion[b] != FREE:
-        return
-    inv_m = 1.0 / mass[b]
-    for a in range(3):
-        velocity[b, a] += (body_force[b, a] * inv_m + gravity[a]) * dt_half
-    if planar:
-        velocity[b, 2] = 0.0
-        omega[b, 0] = 0.0
-        omega[b, 1] = 0.0
-        omega[b, 2] += body_torque[b, 2] / inertia_z[b] * dt_half
-        return
-    q0 = quaternion[b, 0]
-    q1 = quaternion[b, 1]
-    q2 = quaternion[b, 2]
-    q3 = quaternion[b, 3]
-    tx, ty, tz = quat_rotate_inverse(
-        q0, q1, q2, q3, body_torque[b, 0], body_torque[b, 1], body_torque[b, 2]
-    )
-    dp = momentum_from_body_torque((q0, q1, q2, q3), tx, ty, tz)
-    for a in range(4):
-        momentum[b, a] += dt_half * dp[a]
-    wx, wy, wz = space_omega(
-        q0, q1, q2, q3, momentum[b, 0], momentum[b, 1], momentum[b, 2], momentum[b, 3],
-        inertia[b, 0], inertia[b, 1], inertia[b, 2],
-    )
-    omega[b, 0] = wx
-    omega[b, 1] = wy
-    omega[b, 2] = wz
+    if b < motion.shape[0]:
+        kick_bodies_row(b, motion, body_force, body_torque, mass, inertia, inertia_z, gravity,
+            dt_half, planar, quaternion, momentum, velocity, omega)
 
 
 def kick_bodies(
@@ -672,38 +354,9 @@ def kick_bodies(
 def _drift_bodies_kernel(motion, inertia, dt, planar, position, quaternion, momentum, velocity,
                          omega):
     b = cuda.grid(1)
-    if b >= motion.shape[0]:
-        return
-    kind = motion[b]
-    if kind == FIXED or kind == ELASTIC:
-        return
-    for a in range(3):
-        position[b, a] += velocity[b, a] * dt
-    q = (quaternion[b, 0], quaternion[b, 1], quaternion[b, 2], quaternion[b, 3])
-    if kind == PRESCRIBED or planar:
-        r = rotation_quaternion(omega[b, 0], omega[b, 1], omega[b, 2], dt)
-        qr = quat_multiply(r[0], r[1], r[2], r[3], q[0], q[1], q[2], q[3])
-        norm = math.sqrt(qr[0] * qr[0] + qr[1] * qr[1] + qr[2] * qr[2] + qr[3] * qr[3])
-        for a in range(4):
-            quaternion[b, a] = qr[a] / norm
-        return
-    p = (momentum[b, 0], momentum[b, 1], momentum[b, 2], momentum[b, 3])
-    half = 0.5 * dt
-    qa, pa = free_rotor_substep(3, half, inertia[b, 2], q, p)
-    qb, pb = free_rotor_substep(2, half, inertia[b, 1], qa, pa)
-    qc, pc = free_rotor_substep(1, dt, inertia[b, 0], qb, pb)
-    qd, pd = free_rotor_substep(2, half, inertia[b, 1], qc, pc)
-    qe, pe = free_rotor_substep(3, half, inertia[b, 2], qd, pd)
-    for a in range(4):
-        quaternion[b, a] = qe[a]
-        momentum[b, a] = pe[a]
-    wx, wy, wz = space_omega(
-        qe[0], qe[1], qe[2], qe[3], pe[0], pe[1], pe[2], pe[3], inertia[b, 0], inertia[b, 1],
-        inertia[b, 2],
-    )
-    omega[b, 0] = wx
-    omega[b, 1] = wy
-    omega[b, 2] = wz
+    if b < motion.shape[0]:
+        drift_bodies_row(b, motion, inertia, dt, planar, position, quaternion, momentum, velocity,
+            omega)
 
 
 def drift_bodies(motion, inertia, dt, planar, position, quaternion, momentum, velocity,
@@ -734,27 +387,9 @@ def _update_body_spheres_kernel(
     body_omega, position, velocity, omega,
 ):
     k = cuda.grid(1)
-    if k >= rigid_spheres.shape[0]:
-        return
-    s = rigid_spheres[k]
-    b = body_id[s]
-    rx, ry, rz = quat_rotate(
-        body_quaternion[b, 0], body_quaternion[b, 1], body_quaternion[b, 2],
-        body_quaternion[b, 3],
-        body_offset[s, 0], body_offset[s, 1], body_offset[s, 2],
-    )
-    wx = body_omega[b, 0]
-    wy = body_omega[b, 1]
-    wz = body_omega[b, 2]
-    position[s, 0] = body_position[b, 0] + rx
-    position[s, 1] = body_position[b, 1] + ry
-    position[s, 2] = body_position[b, 2] + rz
-    velocity[s, 0] = body_velocity[b, 0] + (wy * rz - wz * ry)
-    velocity[s, 1] = body_velocity[b, 1] + (wz * rx - wx * rz)
-    velocity[s, 2] = body_velocity[b, 2] + (wx * ry - wy * rx)
-    omega[s, 0] = wx
-    omega[s, 1] = wy
-    omega[s, 2] = wz
+    if k < rigid_spheres.shape[0]:
+        update_body_spheres_row(k, rigid_spheres, body_id, body_offset, body_position,
+            body_quaternion, body_velocity, body_omega, position, velocity, omega)
 
 
 def update_body_spheres(
@@ -778,7 +413,7 @@ def update_body_spheres(
         )
 
 
-# ---- status reductions (one block, no atomics) ----------------------------------------------------
+# ---- status reductions (one block, no atomics) ---------------------------------------------------
 
 @cuda.jit
 def _sphere_status_kernel(position, velocity, active, radius, overflow_seen, status):
@@ -817,11 +452,11 @@ def _sphere_status_kernel(position, velocity, active, radius, overflow_seen, sta
         width //= 2
     if t == 0:
         for a in range(3):
-            status[a] = lo[a, 0]
-            status[3 + a] = hi[a, 0]
-        status[6] = rmax[0]
-        status[7] = bad[0]
-        status[8] = overflow_seen[0]
+            status[LOWER + a] = lo[a, 0]
+            status[UPPER + a] = hi[a, 0]
+        status[LARGEST_RADIUS] = rmax[0]
+        status[NON_FINITE] = bad[0]
+        status[OVERFLOW] = overflow_seen[0]
 
 
 def sphere_status(position, velocity, active, radius, overflow_seen, status) -> None:
@@ -835,35 +470,6 @@ def sphere_status(position, velocity, active, radius, overflow_seen, status) -> 
     """
     _sphere_status_kernel[1, SCAN_THREADS](position, velocity, active, radius, overflow_seen,
                                            status)
-
-
-@cuda.jit
-def _note_overflow_kernel(overflow, overflow_seen):
-    part = cuda.shared.array(SCAN_THREADS, float64)
-    t = cuda.threadIdx.x
-    part[t] = 0.0
-    for i in range(t, overflow.shape[0], SCAN_THREADS):
-        if overflow[i] != 0:
-            part[t] = 1.0
-    cuda.syncthreads()
-    width = SCAN_THREADS // 2
-    while width > 0:
-        if t < width:
-            part[t] = max(part[t], part[t + width])
-        cuda.syncthreads()
-        width //= 2
-    if t == 0 and part[0] > 0.0:
-        overflow_seen[0] = 1.0
-
-
-def note_overflow(overflow, overflow_seen) -> None:
-    """Set ``overflow_seen[0] = 1`` if any sphere's contact list overflowed (stays set).
-
-    Args:
-        overflow: per-sphere flags of the last contact evaluation, shape (n,) uint8.
-        overflow_seen: in/out, shape (1,) float64.
-    """
-    _note_overflow_kernel[1, SCAN_THREADS](overflow, overflow_seen)
 
 
 @cuda.jit
@@ -958,7 +564,7 @@ def collect_struck_contacts(spheres, body: int, contact_force, wall_force, count
             velocity, radius, counter, rows_int, rows_float)
 
 
-# ---- array management (the CPU backend has the same names) ----------------------------------------
+# ---- array management (the CPU backend has the same names) ---------------------------------------
 
 def to_device(array: np.ndarray, dtype=None):
     """Copy a host array to the device (C-contiguous, cast to ``dtype`` when given)."""
@@ -980,10 +586,3 @@ def copy(array):
     out = cuda.device_array(array.shape, dtype=array.dtype)
     out.copy_to_device(array)
     return out
-
-
-def fill_zero(array) -> None:
-    """Set every element of a device array to zero (no host round trip)."""
-    flat = array.reshape(array.size) if array.ndim > 1 else array
-    if flat.shape[0]:
-        _zero_kernel[_blocks(flat.shape[0]), THREADS_PER_BLOCK](flat)

@@ -1,11 +1,13 @@
-"""What one iteration of a DEM kernel does (sphere i, ...), written once for both backends.
+"""What one iteration of each DEM kernel does (sphere i, element e, body b), written once.
 
 The CPU backend runs ``for i in prange(n): <kernel>_row(i, ...)`` and the CUDA backend one thread
 per i calling the same function: each backend compiles these plain functions with
 ``particles.compile.compile_in_order`` (``numba.njit(inline="always")`` or
-``cuda.jit(device=True)``), with its compiled versions of the ``*_math`` functions they call. The
-arguments are those of the kernel of the same name (shapes and units in
-``backends.cpu.compute_contact_forces``). Iteration i writes only the rows of sphere i.
+``cuda.jit(device=True)``, see ``compile_rows``), with its compiled versions of the ``*_math``
+functions they call. ``<kernel>_row`` takes the index and then the arguments of the kernel of that
+name (shapes and units in the kernel's docstring in ``backends.cpu``); iteration i writes only the
+rows it owns (sphere i, element e, body b, QDEM particle ``particles[k]``), so the loops are in
+gather form on both backends.
 
 Importing this module needs no numba: the functions run as plain Python (the names they call are
 the ``*_math`` functions), which is how the compiled versions are checked against each other.
@@ -15,14 +17,32 @@ from __future__ import annotations
 
 import math
 
+from particles.compile import compile_in_order
+from particles.grid_math import cell_x, cell_y, cell_z, linear_cell
+from particles.motion import ELASTIC, FIXED, FREE, PRESCRIBED
+
 from ..contact_math import (
     carry_tangential_spring,
     contact_point_velocity,
+    coulomb_scale,
     normal_force,
+    tangential_damping,
     tangential_force,
+    tangential_stiffness,
+)
+from ..failure_math import failure_index, principal_stresses, softening_damage
+from ..qdem_math import mass_weighted_mean, tetra_forces
+from ..rigid_math import (
+    body_angular_momentum,
+    free_rotor_substep,
+    momentum_from_body_torque,
+    quat_multiply,
+    quat_rotate,
+    quat_rotate_inverse,
+    rotation_quaternion,
 )
 
-# ---- contacts -------------------------------------------------------------------------------------
+# ---- contacts ------------------------------------------------------------------------------------
 
 
 def is_bonded(i, j, bond_ptr, bond_partner, bond_count):
@@ -72,14 +92,14 @@ def collect_contacts(
             else:
                 overflow[i] = 1
     c = cell_of[i]
-    cz0 = c % n_cz
-    cy0 = (c // n_cz) % n_cy
-    cx0 = c // (n_cz * n_cy)
+    cx0 = cell_x(c, n_cx)
+    cy0 = cell_y(c, n_cx, n_cy)
+    cz0 = cell_z(c, n_cx, n_cy)
     bi = body_id[i]
-    for cx in range(max(cx0 - 1, 0), min(cx0 + 2, n_cx)):
+    for cz in range(max(cz0 - 1, 0), min(cz0 + 2, n_cz)):
         for cy in range(max(cy0 - 1, 0), min(cy0 + 2, n_cy)):
-            for cz in range(max(cz0 - 1, 0), min(cz0 + 2, n_cz)):
-                cell = (cx * n_cy + cy) * n_cz + cz
+            for cx in range(max(cx0 - 1, 0), min(cx0 + 2, n_cx)):
+                cell = linear_cell(cx, cy, cz, n_cx, n_cy)
                 for s in range(cell_start[cell], cell_start[cell + 1]):
                     j = sorted_index[s]
                     if j == i:
@@ -264,17 +284,318 @@ def compute_contact_forces_row(
     torque[i, 2] = tz
 
 
-#: What a backend compiles, callees first (``particles.compile.compile_in_order``).
-COMPILE_ORDER = (
-    tangential_force.__globals__["tangential_stiffness"],
-    tangential_force.__globals__["tangential_damping"],
-    tangential_force.__globals__["coulomb_scale"],
-    normal_force,
-    contact_point_velocity,
-    carry_tangential_spring,
-    tangential_force,
-    is_bonded,
-    plane_gap,
-    collect_contacts,
-    compute_contact_forces_row,
+# ---- QDEM quadruples and particles ---------------------------------------------------------------
+
+
+def compute_element_forces_row(
+    e, position, velocity, tetrahedra, alive, dm_inv, volume, lam, mu, tau, tensile_strength,
+    compressive_strength, criterion, ultimate, damage, element_force, element_stress, failure,
+):
+    """Nodal forces, stress, failure index and damage of quadruple e (``compute_element_forces``).
+    """
+    if alive[e] == 0:
+        for a in range(4):
+            element_force[e, a, 0] = 0.0
+            element_force[e, a, 1] = 0.0
+            element_force[e, a, 2] = 0.0
+        for a in range(6):
+            element_stress[e, a] = 0.0
+        failure[e] = 0.0
+        return
+    stress = element_stress[e]
+    tetra_forces(
+        position, velocity, tetrahedra[e], dm_inv[e], volume[e], lam[e], mu[e], tau[e],
+        element_force[e], stress,
+    )
+    if criterion[e] < 0:
+        failure[e] = 0.0
+        return
+    s1, s2, s3 = principal_stresses(stress[0], stress[1], stress[2], stress[3], stress[4],
+                                    stress[5])
+    index = failure_index(s1, s3, tensile_strength[e], compressive_strength[e], criterion[e])
+    failure[e] = index
+    d = max(damage[e], softening_damage(index, ultimate[e]))
+    damage[e] = d
+    if ultimate[e] > 1.0 and d > 0.0:  # a softening quadruple carries (1 - D) of it
+        keep = 1.0 - d
+        for a in range(4):
+            element_force[e, a, 0] *= keep
+            element_force[e, a, 1] *= keep
+            element_force[e, a, 2] *= keep
+        for a in range(6):
+            stress[a] *= keep
+
+
+def gather_particle_forces_row(
+    k, particles, node_element_ptr, node_element_slot, alive, element_force, contact_force,
+    external_force, total_force,
+):
+    """Total force on QDEM particle ``particles[k]``: contacts + external + its quadruples."""
+    i = particles[k]
+    fx = contact_force[i, 0] + external_force[i, 0]
+    fy = contact_force[i, 1] + external_force[i, 1]
+    fz = contact_force[i, 2] + external_force[i, 2]
+    for m in range(node_element_ptr[k], node_element_ptr[k + 1]):
+        slot = node_element_slot[m]
+        e = slot // 4
+        if alive[e] == 0:
+            continue
+        a = slot - 4 * e
+        fx += element_force[e, a, 0]
+        fy += element_force[e, a, 1]
+        fz += element_force[e, a, 2]
+    total_force[i, 0] = fx
+    total_force[i, 1] = fy
+    total_force[i, 2] = fz
+
+
+def kick_particles_row(k, particles, fixed, total_force, mass, gravity, drag, dt_half, planar,
+                       velocity):
+    """Half kick of QDEM particle ``particles[k]``: ``v += (F/m + g - drag v) dt/2``."""
+    i = particles[k]
+    if fixed[i] == 1:
+        velocity[i, 0] = 0.0
+        velocity[i, 1] = 0.0
+        velocity[i, 2] = 0.0
+        return
+    inv_m = 1.0 / mass[i]
+    for a in range(3):
+        accel = total_force[i, a] * inv_m + gravity[a] - drag * velocity[i, a]
+        velocity[i, a] += accel * dt_half
+    if planar:
+        velocity[i, 2] = 0.0
+
+
+def drift_particles_row(k, particles, fixed, velocity, dt, position):
+    """Drift of QDEM particle ``particles[k]``: ``x += v dt`` (a fixed particle stays)."""
+    i = particles[k]
+    if fixed[i] == 1:
+        return
+    position[i, 0] += velocity[i, 0] * dt
+    position[i, 1] += velocity[i, 1] * dt
+    position[i, 2] += velocity[i, 2] * dt
+
+
+# ---- rigid bodies --------------------------------------------------------------------------------
+
+
+def reduce_body_loads_row(
+    b, body_sphere_ptr, body_sphere, position, contact_force, contact_torque, external_force,
+    body_position, body_force, body_torque,
+):
+    """Force and torque about the centre of mass of rigid body b, summed in sphere order."""
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    tx = 0.0
+    ty = 0.0
+    tz = 0.0
+    for k in range(body_sphere_ptr[b], body_sphere_ptr[b + 1]):
+        s = body_sphere[k]
+        sfx = contact_force[s, 0] + external_force[s, 0]
+        sfy = contact_force[s, 1] + external_force[s, 1]
+        sfz = contact_force[s, 2] + external_force[s, 2]
+        rx = position[s, 0] - body_position[b, 0]
+        ry = position[s, 1] - body_position[b, 1]
+        rz = position[s, 2] - body_position[b, 2]
+        fx += sfx
+        fy += sfy
+        fz += sfz
+        tx += ry * sfz - rz * sfy + contact_torque[s, 0]
+        ty += rz * sfx - rx * sfz + contact_torque[s, 1]
+        tz += rx * sfy - ry * sfx + contact_torque[s, 2]
+    body_force[b, 0] = fx
+    body_force[b, 1] = fy
+    body_force[b, 2] = fz
+    body_torque[b, 0] = tx
+    body_torque[b, 1] = ty
+    body_torque[b, 2] = tz
+
+
+def reduce_elastic_bodies_row(b, elastic_sphere_ptr, elastic_sphere, mass, body_mass, position,
+                              velocity, body_position, body_velocity):
+    """Centre of mass and mean velocity of QDEM body b (rigid bodies, with no particles, stay)."""
+    lo = elastic_sphere_ptr[b]
+    hi = elastic_sphere_ptr[b + 1]
+    if lo == hi:
+        return
+    inv = 1.0 / body_mass[b]
+    for a in range(3):
+        body_position[b, a] = mass_weighted_mean(lo, hi, elastic_sphere, mass, inv, position, a)
+        body_velocity[b, a] = mass_weighted_mean(lo, hi, elastic_sphere, mass, inv, velocity, a)
+
+
+def reduce_body_contact_forces_row(
+    b, body_sphere_ptr, body_sphere, contact_force, wall_force, time, body_contact_force,
+    body_wall_force, contact_peak, contact_peak_run, contact_peak_time,
+):
+    """Contact force on rigid body b from other bodies and from the walls, and their peaks."""
+    cx = 0.0
+    cy = 0.0
+    cz = 0.0
+    wx = 0.0
+    wy = 0.0
+    wz = 0.0
+    for k in range(body_sphere_ptr[b], body_sphere_ptr[b + 1]):
+        s = body_sphere[k]
+        cx += contact_force[s, 0] - wall_force[s, 0]
+        cy += contact_force[s, 1] - wall_force[s, 1]
+        cz += contact_force[s, 2] - wall_force[s, 2]
+        wx += wall_force[s, 0]
+        wy += wall_force[s, 1]
+        wz += wall_force[s, 2]
+    body_contact_force[b, 0] = cx
+    body_contact_force[b, 1] = cy
+    body_contact_force[b, 2] = cz
+    body_wall_force[b, 0] = wx
+    body_wall_force[b, 1] = wy
+    body_wall_force[b, 2] = wz
+    f_c = math.sqrt(cx * cx + cy * cy + cz * cz)
+    f_w = math.sqrt(wx * wx + wy * wy + wz * wz)
+    contact_peak[b, 0] = max(contact_peak[b, 0], f_c)
+    contact_peak[b, 1] = max(contact_peak[b, 1], f_w)
+    if f_c > contact_peak_run[b, 0]:
+        contact_peak_run[b, 0] = f_c
+        contact_peak_time[b] = time
+    contact_peak_run[b, 1] = max(contact_peak_run[b, 1], f_w)
+
+
+def space_omega(q0, q1, q2, q3, p0, p1, p2, p3, ix, iy, iz):
+    """Space-frame angular velocity of a body from (q, p) and its principal moments [rad/s]."""
+    lx, ly, lz = body_angular_momentum((q0, q1, q2, q3), (p0, p1, p2, p3))
+    return quat_rotate(q0, q1, q2, q3, lx / ix, ly / iy, lz / iz)
+
+
+def kick_bodies_row(
+    b, motion, body_force, body_torque, mass, inertia, inertia_z, gravity, dt_half, planar,
+    quaternion, momentum, velocity, omega,
+):
+    """Half kick of rigid body b if it is free: translation and quaternion momentum."""
+    if motion[b] != FREE:
+        return
+    inv_m = 1.0 / mass[b]
+    for a in range(3):
+        velocity[b, a] += (body_force[b, a] * inv_m + gravity[a]) * dt_half
+    if planar:
+        velocity[b, 2] = 0.0
+        omega[b, 0] = 0.0
+        omega[b, 1] = 0.0
+        omega[b, 2] += body_torque[b, 2] / inertia_z[b] * dt_half
+        return
+    q0 = quaternion[b, 0]
+    q1 = quaternion[b, 1]
+    q2 = quaternion[b, 2]
+    q3 = quaternion[b, 3]
+    tx, ty, tz = quat_rotate_inverse(
+        q0, q1, q2, q3, body_torque[b, 0], body_torque[b, 1], body_torque[b, 2]
+    )
+    dp = momentum_from_body_torque((q0, q1, q2, q3), tx, ty, tz)
+    for a in range(4):
+        momentum[b, a] += dt_half * dp[a]
+    wx, wy, wz = space_omega(
+        q0, q1, q2, q3, momentum[b, 0], momentum[b, 1], momentum[b, 2], momentum[b, 3],
+        inertia[b, 0], inertia[b, 1], inertia[b, 2],
+    )
+    omega[b, 0] = wx
+    omega[b, 1] = wy
+    omega[b, 2] = wz
+
+
+def drift_bodies_row(b, motion, inertia, dt, planar, position, quaternion, momentum, velocity,
+                     omega):
+    """Drift of rigid body b: ``x += v dt`` and its rotation over dt (fixed and QDEM bodies stay).
+
+    Free bodies rotate by the NO_SQUISH splitting R3(h/2) R2(h/2) R1(h) R2(h/2) R3(h/2) (Miller
+    et al. 2002), or about z in planar mode; prescribed bodies by the exact rotation of their
+    space-frame omega.
+    """
+    kind = motion[b]
+    if kind == FIXED or kind == ELASTIC:
+        return
+    for a in range(3):
+        position[b, a] += velocity[b, a] * dt
+    q = (quaternion[b, 0], quaternion[b, 1], quaternion[b, 2], quaternion[b, 3])
+    if kind == PRESCRIBED or planar:
+        r = rotation_quaternion(omega[b, 0], omega[b, 1], omega[b, 2], dt)
+        qr = quat_multiply(r[0], r[1], r[2], r[3], q[0], q[1], q[2], q[3])
+        norm = math.sqrt(qr[0] * qr[0] + qr[1] * qr[1] + qr[2] * qr[2] + qr[3] * qr[3])
+        for a in range(4):
+            quaternion[b, a] = qr[a] / norm
+        return
+    p = (momentum[b, 0], momentum[b, 1], momentum[b, 2], momentum[b, 3])
+    half = 0.5 * dt
+    qa, pa = free_rotor_substep(3, half, inertia[b, 2], q, p)
+    qb, pb = free_rotor_substep(2, half, inertia[b, 1], qa, pa)
+    qc, pc = free_rotor_substep(1, dt, inertia[b, 0], qb, pb)
+    qd, pd = free_rotor_substep(2, half, inertia[b, 1], qc, pc)
+    qe, pe = free_rotor_substep(3, half, inertia[b, 2], qd, pd)
+    for a in range(4):
+        quaternion[b, a] = qe[a]
+        momentum[b, a] = pe[a]
+    wx, wy, wz = space_omega(
+        qe[0], qe[1], qe[2], qe[3], pe[0], pe[1], pe[2], pe[3], inertia[b, 0], inertia[b, 1],
+        inertia[b, 2],
+    )
+    omega[b, 0] = wx
+    omega[b, 1] = wy
+    omega[b, 2] = wz
+
+
+def update_body_spheres_row(
+    k, rigid_spheres, body_id, body_offset, body_position, body_quaternion, body_velocity,
+    body_omega, position, velocity, omega,
+):
+    """Centre and velocity of rigid sphere ``rigid_spheres[k]``: ``x_g + R r``, ``v_g + w x r``."""
+    s = rigid_spheres[k]
+    b = body_id[s]
+    rx, ry, rz = quat_rotate(
+        body_quaternion[b, 0], body_quaternion[b, 1], body_quaternion[b, 2],
+        body_quaternion[b, 3], body_offset[s, 0], body_offset[s, 1], body_offset[s, 2],
+    )
+    wx = body_omega[b, 0]
+    wy = body_omega[b, 1]
+    wz = body_omega[b, 2]
+    position[s, 0] = body_position[b, 0] + rx
+    position[s, 1] = body_position[b, 1] + ry
+    position[s, 2] = body_position[b, 2] + rz
+    velocity[s, 0] = body_velocity[b, 0] + (wy * rz - wz * ry)
+    velocity[s, 1] = body_velocity[b, 1] + (wz * rx - wx * rz)
+    velocity[s, 2] = body_velocity[b, 2] + (wx * ry - wy * rx)
+    omega[s, 0] = wx
+    omega[s, 1] = wy
+    omega[s, 2] = wz
+
+
+#: Scalar physics the rows call, callees first (compiled inline by each backend).
+MATH = (
+    cell_x, cell_y, cell_z, linear_cell, tangential_stiffness, tangential_damping, coulomb_scale,
+    normal_force, contact_point_velocity, carry_tangential_spring, tangential_force,
+    tetra_forces, mass_weighted_mean, principal_stresses, failure_index, softening_damage,
+    quat_rotate, quat_rotate_inverse, quat_multiply, free_rotor_substep, body_angular_momentum,
+    momentum_from_body_torque, rotation_quaternion,
 )
+#: Helpers and rows, callees first.
+ROWS = (
+    is_bonded, plane_gap, collect_contacts, compute_contact_forces_row,
+    compute_element_forces_row, gather_particle_forces_row, kick_particles_row,
+    drift_particles_row, reduce_body_loads_row, reduce_elastic_bodies_row,
+    reduce_body_contact_forces_row, space_omega, kick_bodies_row, drift_bodies_row,
+    update_body_spheres_row,
+)
+#: Rows the CPU backend calls rather than inlines into its ``prange`` loop: numba's inliner
+#: rejects a call of more than 30 arguments (CPython then passes them as ``*args``), and its
+#: parfor analysis cannot follow the re-bound quaternion tuples of ``drift_bodies_row``.
+CALLED_ON_CPU = ("compute_contact_forces_row", "drift_bodies_row")
+
+
+def compile_rows(inline, called) -> dict:
+    """Every function of ``MATH`` and ``ROWS`` compiled for one backend, by name.
+
+    Args:
+        inline: the backend's compiler of inlined device/helper functions.
+        called: its compiler of the ``CALLED_ON_CPU`` rows (the GPU passes ``inline`` again).
+    """
+    table = compile_in_order(inline, MATH)
+    for row in ROWS:
+        table = compile_in_order(called if row.__name__ in CALLED_ON_CPU else inline, [row], table)
+    return table
