@@ -128,6 +128,7 @@ class CoupledCase:
     solids: ParticleSet
     bodies: list[BodySpec]
     config: CouplingConfig
+    stones: object = None  # pipelines.mound_coupling.RunStones of [structure.mound], or None
 
     @property
     def scenario(self) -> Scenario:
@@ -180,7 +181,13 @@ class CoupledCase:
             planes = cfg.tank_planes
             dem = DemSystem(contact, gravity=gravity, planar=dim == 2,
                             dt=None if (planes or len(free) + len(fixed) > 1) else 1.0,
-                            backend=backend)  # a lone body and no wall: no contact
+                            backend=backend,  # a lone body and no wall: no contact
+                            # settled stones overlap by their contact deflection
+                            **({} if self.stones is None else {"initial_overlap_tolerance": 0.2}))
+            if self.stones is not None:  # issue 19: stones first, in body order
+                from pipelines.mound_coupling import add_side_planes, add_stones, is_stone
+
+                stone_dem = iter(add_stones(dem, self.stones))
             local = solids.ids - solids.ids.min()
             by_id = np.zeros((3, solids.count))
             by_id[:, local] = solids.position
@@ -188,6 +195,9 @@ class CoupledCase:
             for b in self.bodies:
                 if b.motion == "prescribed" or b.name == "tank":
                     specs.append(b)
+                    continue
+                if self.stones is not None and is_stone(b.name):
+                    specs.append(replace(b, dem_body=next(stone_dem)))
                     continue
                 lo = b.first_id - id0
                 pts = by_id[:, lo:lo + b.count]
@@ -212,6 +222,8 @@ class CoupledCase:
                     dem.add_plane(lo, n, name=f"tank {'xyz'[k]} min")
                     if not (k == dim - 1 and scn.tank.open_top):
                         dem.add_plane(hi, -n, name=f"tank {'xyz'[k]} max")
+            if self.stones is not None and scn.tank.periodic and scn.tank.periodic[1]:
+                add_side_planes(dem, self.tank_lower, self.tank_upper, dx)
             for z in cfg.seat_planes_m:  # a mound crest the free bodies rest on (normal up)
                 at = np.zeros(3)
                 at[dim - 1] = z
@@ -230,8 +242,13 @@ class CoupledCase:
             speed = float(np.linalg.norm(hold))
             fringe = FringeSpec(hold, cfg.fringe_start_m, cfg.fringe_length_m,
                                 cfg.fringe_relaxation_s or cfg.fringe_length_m / (8.0 * speed))
-        return CoupledSystem(fs, specs, dem, hold_velocity=hold, hold_relaxation=tau,
-                             fringe=fringe, wall_forces=wall_forces)
+        coupled = CoupledSystem(fs, specs, dem, hold_velocity=hold, hold_relaxation=tau,
+                                fringe=fringe, wall_forces=wall_forces)
+        if self.stones is not None:  # issue 19: the run's DEM comes to rest before t = 0
+            from pipelines.mound_coupling import reseat
+
+            reseat(coupled, self.stones, scn)
+        return coupled
 
     @property
     def diameter(self) -> float:
@@ -280,6 +297,15 @@ def build_coupled_case(scn: Scenario, source: str = "scenario") -> CoupledCase:
                     f"{list(lo_dom[:dim])}..{list(hi_dom[:dim])}")
         keep &= _outside_body(fl.position, b, center, half, dim, 0.5 * dx * (1.0 - 1e-6))
         pieces.append((b, pts, center, half))
+    stones = None
+    if getattr(scn, "structure", None) is not None and scn.structure.mound is not None:
+        # issue 19: the settled stones as free DEM clumps, a free caisson seated on them
+        from pipelines.mound_coupling import stones_for_case
+
+        stones, pieces = stones_for_case(scn, pieces, dx, cfg)
+        keep = stones.outside(fl.position, 0.5 * dx * (1.0 - 1e-6))
+        for b, _, center, half in pieces:  # the seated caisson
+            keep &= _outside_body(fl.position, b, center, half, dim, 0.5 * dx * (1.0 - 1e-6))
     if not np.any(keep):
         raise ScenarioError(f"{source}: the bodies displace all fluid")
     nf = int(keep.sum())
@@ -293,11 +319,16 @@ def build_coupled_case(scn: Scenario, source: str = "scenario") -> CoupledCase:
     bodies: list[BodySpec] = []
     positions = [walls.position]
     tags = [wall_tag]
+    volumes = [np.full(walls.count, vol)]
     next_id = nf + walls.count
     if cfg.moving_walls and walls.count:
         # the tank walls become body 0 with prescribed v = 0: same kinematics path as a piston
         wall_tag[:] = 0
         bodies.append(BodySpec("tank", nf, walls.count, motion="prescribed"))
+    if stones is not None:  # one free body per stone, a solid particle per sphere
+        from pipelines.mound_coupling import stone_bodies
+
+        next_id = stone_bodies(stones, bodies, positions, tags, volumes, next_id)
     for b, pts, center, half in pieces:
         k = len(bodies)
         motion = {"fixed": "fixed", "prescribed": "prescribed", "solitary": "prescribed",
@@ -314,13 +345,15 @@ def build_coupled_case(scn: Scenario, source: str = "scenario") -> CoupledCase:
         ))
         positions.append(pts)
         tags.append(np.full(pts.shape[1], k, dtype=np.int64))
+        volumes.append(np.full(pts.shape[1], vol))
         next_id += pts.shape[1]
     spos = np.hstack(positions)
     ns = spos.shape[1]
-    solids = make_particles(spos, volume=np.full(ns, vol), density=np.full(ns, scn.sph.rho0_kg_m3),
-                            first_id=nf, tag=np.concatenate(tags))
+    solids = make_particles(spos, volume=np.concatenate(volumes),
+                            density=np.full(ns, scn.sph.rho0_kg_m3), first_id=nf,
+                            tag=np.concatenate(tags))
     base = replace(base, params=params)
-    return CoupledCase(base, fluid, solids, bodies, cfg)
+    return CoupledCase(base, fluid, solids, bodies, cfg, stones)
 
 
 class BodyProbeSet:
@@ -346,7 +379,7 @@ class BodyProbeSet:
         self._cols = [f"f{a}" for a in axes] + [f"t{a}" for a in torques] + list(axes)
         names = list(probes.names)
         for b in bodies:
-            if b.name == "tank":
+            if b.name == "tank" or b.name.startswith("stone:"):  # pipelines.caisson_stability
                 continue
             names += [f"{b.name}_{c}" for c in self._cols]
             if b.motion == "dem":
@@ -367,7 +400,7 @@ class BodyProbeSet:
         dem = getattr(system, "dem", None)
         peaks = dem.contact_peaks(reset=True) if dem is not None else None
         for k, b in enumerate(self.bodies):
-            if b.name == "tank":
+            if b.name == "tank" or b.name.startswith("stone:"):
                 continue
             values += [float(force[k, a]) for a in range(self.dim)]
             values += [float(torque[k, a]) for a in tz]

@@ -27,7 +27,12 @@ caisson over to a QDEM body (``coupling.handover``; Nishiura et al. 2017, doi:10
 whose particles replace its solid particles in the SPH.
 
 ``[structure.mound]`` (``pipelines.mound``) describes a rubble mound of free DEM stones that
-``tsunami prepare`` settles by gravity deposition and saves; runs do not use it yet (issue 19).
+``tsunami prepare`` settles by gravity deposition and saves; a run uses the settled stones as free
+DEM clumps coupled to the fluid (``pipelines.mound_coupling``) in place of the fixed mound block.
+``[structure] motion = "free"`` makes the caisson a free rigid body of bulk density
+``density_kg_m3`` resting on its mound (stones, or the fixed block with a ``coupling.seat_planes_m``
+plane); its sliding, tilt and MLIT safety factors go to probes.csv and stability.json
+(``pipelines.caisson_stability``).
 
 ``[structure]`` kind ``wall`` is the same solid block standing on the tank floor (no mound): a
 seawall or parapet of masonry or plain concrete, fixed at its base in the FEM, that becomes the
@@ -94,6 +99,9 @@ class StructureConfig:
     compressive_strength_pa: float = field(default=30.0e6, metadata=meta("f_c (C30/37) [Pa]",
                                                                         gt=0))
     fracture: bool = field(default=False, metadata=meta("hand over to QDEM at the first failure"))
+    motion: str = field(default="fixed", metadata=meta(
+        "caisson: fixed (FEM-checked block) or free (a rigid body of bulk density density_kg_m3 "
+        "resting on the mound: sliding, tilt, MLIT safety factors)", choices=("fixed", "free")))
     fracture_energy_j_m2: float = field(default=0.0, metadata=meta(
         "mode-I fracture energy G_f of the QDEM quadruples after the hand-over [J/m^2]: linear "
         "softening over the crack band (dem_stage.failure_math); 0 = brittle removal", ge=0))
@@ -258,6 +266,8 @@ def _apply_structure(data: dict[str, Any], source: str) -> dict[str, Any]:
                     f"{source}: key 'structure': {name} {s_lo}..{s_hi} expected inside the tank "
                     f"{lo}..{hi}")
         mound = float(st.get("mound_height_m", 0.0))
+        if isinstance(st.get("mound"), dict):
+            mound = 0.0  # free DEM stones replace the fixed block; the caisson is seated on them
         if kind == "wall" and (mound > 0 or abs(s_lo[v] - lo[v]) > 1e-6):
             raise ScenarioError(
                 f"{source}: key 'structure': a wall stands on the tank floor z = {lo[v]} m with "
@@ -277,8 +287,11 @@ def _apply_structure(data: dict[str, Any], source: str) -> dict[str, Any]:
         bodies = list(out.get("body", []))
         if any(b.get("name") == name for b in bodies):
             raise ScenarioError(f"{source}: key 'body': the name '{name}' is the structure's")
-        bodies.append({"name": name, "shape": "box", "lower_m": s_lo, "upper_m": s_hi,
-                       "motion": "fixed"})
+        body = {"name": name, "shape": "box", "lower_m": s_lo, "upper_m": s_hi, "motion": "fixed"}
+        if st.get("motion") == "free":  # a free caisson of the structure's (bulk) density
+            body.update(motion="free", density_kg_m3=st.get("density_kg_m3",
+                                                            StructureConfig.density_kg_m3))
+        bodies.append(body)
         out["body"] = bodies
     return out
 

@@ -30,6 +30,7 @@ import numpy as np
 
 from pipelines.case import Case, build_case, check_particle_budget, default_max_particles
 from pipelines.config import to_dict
+from pipelines.caisson_stability import StabilityProbeSet, has_free_caisson, write_summary
 from pipelines.coupled_case import BodyProbeSet, build_coupled_case, is_coupled
 from pipelines.damage import DamageMonitor, DamageProbeSet, needs_monitor
 from pipelines.errors import ScenarioError
@@ -122,6 +123,9 @@ class Runner:
         self.sensor_probes = self.probes  # sensor filter state goes into the checkpoint
         if coupled:
             self.probes = BodyProbeSet(self.probes, self.system.bodies, scenario.dimension)
+        self.stability = None  # a free caisson: slide, tilt, loads, MLIT factors (issue 19)
+        if coupled and has_free_caisson(self.system):
+            self.stability = self.probes = StabilityProbeSet(self.probes, self.system, scenario)
         self.monitor = None  # damage cases: sink, FEM checks, hand-over (pipelines.damage)
         # wall time of the run loop outside the systems' own timers [s]: probes, snapshots and
         # checkpoints ("io"); sink, FEM checks, hand-over and fragment tracking ("damage_monitor")
@@ -291,6 +295,8 @@ class Runner:
             steps = sysm.step_count - start_steps
             info = self._run_info(status, steps, wall, message)
             atomic_write_json(self.out_dir / "run.json", info)
+        if self.stability is not None:  # stability.json (+ PNGs) from the whole probes.csv
+            write_summary(self.out_dir, self.stability.constants(), self.pictures)
         if self.pictures:
             from pipelines import plots, report  # noqa: PLC0415 (issue 20: report.html, plots)
 

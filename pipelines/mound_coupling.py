@@ -1,0 +1,342 @@
+"""The settled stones of ``[structure.mound]`` in a run: free DEM clumps coupled to the fluid.
+
+Issue 19, item 3. ``tsunami run`` takes the stones that ``tsunami prepare`` settled
+(``pipelines.prepare``: the file keyed by the hash of the mound table, the flume and gravity; a
+first run prepares it) and makes every stone a free rigid DEM clump of its settled spheres (the
+same spheres, radii, mass and Hertz elasticity as in the deposition), coupled two-way to the fluid
+like the free ``[[body]]`` tables (``coupling.CoupledSystem``): each sphere of a stone is one solid
+particle of the SPH at the sphere's centre, moving with the stone; the fluid's force on it goes
+to that sphere in the DEM.
+
+The fluid-side volume of a stone's particles is the stone's volume (V / k for each of its k
+spheres), so the buoyancy the SPH boundary gives a submerged stone refers to its true volume
+whatever its size against dx. The pores are resolved only where the stones span about three
+particle spacings (issue 19 item 2); stones of 1-2 dx (the built-in cases) make the mound a
+rough, nearly impermeable, movable bed.
+
+No fluid particle starts inside a stone: fluid within dx/2 of a stone sphere's surface is removed
+when the case is built, as for the bodies. Stone mass is the prepared file's, body by body.
+
+A ``[structure]`` caisson with ``motion = "free"`` on such a mound is first seated on the stones
+(``seat_caisson``): a DEM-only run (stones and caisson, the run's contact model) lowers it from
+just above the highest stone under its footprint until both are at rest; the run starts from that
+state (stones and caisson moved to it), so t = 0 is the caisson resting under its weight. The
+seated state is cached beside the prepared mound, keyed by the mound key, the caisson and contact.
+
+The flume's side walls are DEM planes for stones and bodies, ``SIDE_GAP`` dx outside the tank's
+periodic width: a caisson spanning the width then touches them only if it rolls about x by more
+than that gap over its height (a side plane's friction would hold a sliding caisson).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: prefix of the body names of stones (``BodySpec.name`` = "stone:<index>").
+STONE_PREFIX = "stone:"
+#: side-wall planes this many dx outside the tank's width [-].
+SIDE_GAP = 0.05
+#: bump when the seating changes what it produces for the same input.
+SEAT_FORMAT = 1
+
+
+def is_stone(name: str) -> bool:
+    """Whether a body name is one of the mound's stones."""
+    return name.startswith(STONE_PREFIX)
+
+
+@dataclass
+class RunStones:
+    """The mound's stones as a run uses them (body order = the prepared file's order).
+
+    Attributes:
+        sphere_center: (m, k, 3) [m]; sphere_radius: (m, k) [m]; diameter: equivalent-sphere
+            diameters (m,) [m]; mass: (m,) [kg]; youngs_modulus, poisson_ratio: contact
+            elasticity of the stones [Pa], [-]; key: the prepared file's key; record: its JSON.
+        seat: what ``seat_caisson`` reported (None without a free caisson).
+    """
+
+    sphere_center: np.ndarray
+    sphere_radius: np.ndarray
+    diameter: np.ndarray
+    mass: np.ndarray
+    youngs_modulus: float
+    poisson_ratio: float
+    key: str
+    record: dict[str, Any]
+    seat: dict[str, Any] | None = None
+
+    @property
+    def count(self) -> int:
+        """Number of stones."""
+        return len(self.mass)
+
+    @property
+    def spheres_per_stone(self) -> int:
+        """k: spheres (and solid particles) of every stone."""
+        return self.sphere_radius.shape[1]
+
+    @property
+    def volume(self) -> np.ndarray:
+        """Stone volumes pi d^3 / 6, (m,) [m^3]."""
+        return math.pi / 6.0 * self.diameter**3
+
+    def particles(self) -> tuple[np.ndarray, np.ndarray]:
+        """Solid particle centres (3, m k) (sphere centres, stone by stone) and volumes (m k,)
+        (the stone's volume shared by its k particles) [m], [m^3]."""
+        k = self.spheres_per_stone
+        pos = np.ascontiguousarray(self.sphere_center.reshape(-1, 3).T)
+        return pos, np.repeat(self.volume / k, k)
+
+    def outside(self, points: np.ndarray, pad: float) -> np.ndarray:
+        """True for the points (3, n) farther than ``pad`` from every stone sphere's surface."""
+        from scipy.spatial import cKDTree
+
+        c = self.sphere_center.reshape(-1, 3)
+        r = self.sphere_radius.ravel() + pad
+        keep = np.ones(points.shape[1], dtype=bool)
+        if points.shape[1] == 0 or len(c) == 0:
+            return keep
+        near = cKDTree(c).query_ball_point(np.ascontiguousarray(points.T), float(r.max()))
+        for i, cand in enumerate(near):
+            if cand:
+                d2 = np.sum((c[cand] - points[:, i]) ** 2, axis=1)
+                keep[i] = not np.any(d2 < r[cand] ** 2)
+        return keep
+
+
+def load_run_stones(scn, prepared_dir: Path | None = None) -> RunStones:
+    """The prepared stones of ``scn``'s ``[structure.mound]`` (prepared now if not there)."""
+    from pipelines.prepare import DEFAULT_DIR, load_prepared, prepare_mound
+
+    npz, record, _ = prepare_mound(scn, Path(prepared_dir or DEFAULT_DIR), quiet=True)
+    data = load_prepared(npz)
+    cfg = scn.structure.mound
+    return RunStones(np.array(data["sphere_center_m"]), np.array(data["sphere_radius_m"]),
+                     np.array(data["diameter_m"]), np.array(data["mass_kg"]),
+                     cfg.youngs_modulus_pa, cfg.poisson_ratio, record["key"], record)
+
+
+def add_side_planes(dem, tank_lower, tank_upper, dx: float) -> None:
+    """The flume's side walls (y) as DEM planes ``SIDE_GAP`` dx outside the tank width."""
+    gap = SIDE_GAP * dx
+    dem.add_plane([0.0, tank_lower[1] - gap, 0.0], [0.0, 1.0, 0.0], name="side wall y min")
+    dem.add_plane([0.0, tank_upper[1] + gap, 0.0], [0.0, -1.0, 0.0], name="side wall y max")
+
+
+def add_stones(dem, stones: RunStones) -> list[int]:
+    """Every stone as a free rigid clump of its spheres (mass given, inertia of the spheres
+    scaled to it, as in the deposition); returns the DEM body indices."""
+    out = []
+    for i in range(stones.count):
+        out.append(dem.add_clump(stones.sphere_center[i], stones.sphere_radius[i],
+                                 mass=float(stones.mass[i]),
+                                 youngs_modulus=stones.youngs_modulus,
+                                 poisson_ratio=stones.poisson_ratio, name=f"{STONE_PREFIX}{i}"))
+    return out
+
+
+def contact_model(cfg):
+    """The run's DEM contact model from ``[coupling]`` (shared by stones and bodies)."""
+    from dem_stage import ContactModel
+
+    return ContactModel(law=cfg.contact_law, restitution=cfg.restitution, friction=cfg.friction,
+                        reference_speed=cfg.reference_speed_m_s,
+                        normal_stiffness=cfg.normal_stiffness_n_m)
+
+
+def _seat_key(stones: RunStones, pts: np.ndarray, dx: float, density: float, cfg,
+              gravity: float, youngs: float) -> str:
+    h = hashlib.sha256()
+    h.update(json.dumps({"format": SEAT_FORMAT, "mound": stones.key, "dx": dx,
+                         "density": density, "gravity": gravity, "youngs": youngs,
+                         "contact": [cfg.contact_law, cfg.restitution, cfg.friction,
+                                     cfg.reference_speed_m_s, cfg.normal_stiffness_n_m]},
+                        sort_keys=True).encode())
+    h.update(np.ascontiguousarray(pts).tobytes())
+    return h.hexdigest()[:16]
+
+
+def seat_caisson(scn, stones: RunStones, pts: np.ndarray, dx: float, density: float, cfg,
+                 prepared_dir: Path | None = None) -> tuple[RunStones, np.ndarray, dict]:
+    """Lower a free caisson (its solid particle centres ``pts`` (3, n)) onto the stones and let
+    both come to rest under gravity (DEM only, the run's contact model).
+
+    The caisson starts with its lowest sphere 1 mm above the highest stone sphere under its
+    footprint and ends when the kinetic energy of stones and caisson is below r M g d50 and no
+    sphere is faster than sqrt(2 r g d50) (r = ``structure.mound.settle_energy_ratio``, M the
+    caisson's mass), after at least 0.2 s, at most ``max_settle_time_s``.
+
+    Returns:
+        The stones at rest under the caisson, the caisson's particle centres at rest (3, n) and a
+        record (drop, settlement, time, reuse).
+    """
+    from coupling import rigid_clump_from_particles
+    from dem_stage import DemSystem
+    from dem_stage.system import quaternion_to_matrix
+    from pipelines.output import atomic_write_bytes, atomic_write_json
+    from pipelines.prepare import DEFAULT_DIR
+
+    mcfg = scn.structure.mound
+    g = scn.sph.gravity_m_s2
+    out_dir = Path(prepared_dir or DEFAULT_DIR)
+    key = _seat_key(stones, pts, dx, density, cfg, g, cfg.youngs_modulus_pa)
+    npz_path, json_path = out_dir / f"seat-{key}.npz", out_dir / f"seat-{key}.json"
+    if npz_path.is_file() and json_path.is_file():
+        record = json.loads(json_path.read_text())
+        with np.load(npz_path) as data:
+            seated = RunStones(np.array(data["sphere_center_m"]), stones.sphere_radius,
+                               stones.diameter, stones.mass, stones.youngs_modulus,
+                               stones.poisson_ratio, stones.key, stones.record,
+                               {**record, "reused": True})
+            return seated, np.array(data["caisson_m"]), seated.seat
+    start = time.perf_counter()
+    c = stones.sphere_center.reshape(-1, 3)
+    r = stones.sphere_radius.ravel()
+    x_lo, x_hi = pts[0].min() - 0.5 * dx, pts[0].max() + 0.5 * dx
+    under = (c[:, 0] + r > x_lo) & (c[:, 0] - r < x_hi)
+    top = float(np.max(c[under, 2] + r[under])) if np.any(under) else scn.tank.lower_m[2]
+    drop = top + 1.0e-3 - (float(pts[2].min()) - 0.5 * dx)
+    start_pts = pts.copy()
+    start_pts[2] += drop
+    tank_lo, tank_hi = scn.tank.lower_m, scn.tank.upper_m
+    dem = DemSystem(contact_model(cfg), gravity=(0.0, 0.0, -g), initial_overlap_tolerance=0.2)
+    dem.add_plane([0.0, 0.0, tank_lo[2]], [0.0, 0.0, 1.0], name="floor")
+    add_side_planes(dem, tank_lo, tank_hi, dx)
+    add_stones(dem, stones)
+    k = rigid_clump_from_particles(dem, start_pts, dx, 3, density, name="caisson",
+                                   youngs_modulus=cfg.youngs_modulus_pa)
+    dem.finalize()
+    q0 = dem.host("body_quaternion")[k].copy()
+    com0 = dem.host("body_position")[k].copy()
+    mass = float(dem.host("body_mass")[k])
+    ratio = mcfg.settle_energy_ratio
+    e_limit = ratio * mass * g * mcfg.d50
+    v_limit = math.sqrt(2.0 * ratio * g * mcfg.d50)
+    t, chunk, ok = 0.0, 0.02, False
+    ke = speed = math.inf
+    while t < mcfg.max_settle_time_s - 1e-12:
+        dem.advance(chunk)
+        t += chunk
+        ke = float(dem.kinetic_energy())
+        v = dem.host("velocity")
+        speed = float(np.sqrt(np.max(np.sum(v * v, axis=1))))
+        if t >= 0.2 - 1e-12 and ke < e_limit and speed < v_limit:
+            ok = True
+            break
+    com = dem.host("body_position")[k].copy()
+    rot = quaternion_to_matrix(dem.host("body_quaternion")[k]) @ quaternion_to_matrix(q0).T
+    seated_pts = rot @ (start_pts - com0[:, None]) + com[:, None]
+    n = stones.count * stones.spheres_per_stone
+    sphere_pos = np.array(dem.host("position")[:n]).reshape(stones.sphere_center.shape)
+    tilt = math.degrees(math.atan2(rot[0, 2], rot[2, 2]))
+    record = {"key": key, "mound_key": stones.key, "drop_m": drop, "settled": ok,
+              "time_s": t, "kinetic_energy_j": ke, "max_speed_m_s": speed,
+              "settlement_m": float(com0[2] - com[2]), "tilt_deg": tilt,
+              "caisson_mass_kg": mass, "sub_steps": int(dem.steps),
+              "wall_time_s": time.perf_counter() - start}
+    buf = io.BytesIO()
+    np.savez(buf, sphere_center_m=sphere_pos, caisson_m=seated_pts)
+    atomic_write_bytes(npz_path, buf.getvalue())
+    atomic_write_json(json_path, record)
+    seated = RunStones(sphere_pos, stones.sphere_radius, stones.diameter, stones.mass,
+                       stones.youngs_modulus, stones.poisson_ratio, stones.key, stones.record,
+                       {**record, "reused": False})
+    return seated, seated_pts, seated.seat
+
+
+def stones_for_case(scn, pieces: list, dx: float, cfg) -> tuple[RunStones, list]:
+    """The stones of a case being built (``pipelines.coupled_case.build_coupled_case``).
+
+    Loads (or prepares) the settled stones and seats a free body named ``caisson`` on them
+    (``seat_caisson``), moving its particles to the seated pose. The build then removes the fluid
+    within dx/2 of a body or of a stone sphere's surface (``RunStones.outside``).
+
+    Args:
+        pieces: (BodyConfig, particle centres (3, n), centre (3,), half sizes (3,)) per body.
+
+    Returns:
+        (RunStones, pieces with the seated caisson).
+    """
+    from pipelines.errors import ScenarioError
+
+    if scn.dimension != 3:
+        raise ScenarioError("structure.mound: free DEM stones need dimension = 3")
+    if scn.structure.motion != "free":
+        raise ScenarioError("structure.motion: a caisson on the [structure.mound] stones expected "
+                            "'free' (it is seated on them), got 'fixed'")
+    stones = load_run_stones(scn)
+    out = []
+    for b, pts, center, half in pieces:
+        if b.name == "caisson" and b.motion == "free":
+            density = b.density_kg_m3
+            if b.mass_kg > 0:
+                density = b.mass_kg / (pts.shape[1] * dx**3)
+            stones, seated, _ = seat_caisson(scn, stones, pts, dx, density, cfg)
+            center = center + (seated.mean(axis=1) - pts.mean(axis=1))
+            pts = seated
+        out.append((b, pts, center, half))
+    return stones, out
+
+
+def stone_bodies(stones: RunStones, bodies: list, positions: list, tags: list, volumes: list,
+                 next_id: int) -> int:
+    """Append one free ``BodySpec`` per stone (k solid particles: its sphere centres, the
+    stone's volume shared among them) to the case's lists; returns the next solid id."""
+    from coupling import BodySpec
+
+    k = stones.spheres_per_stone
+    pts, vols = stones.particles()
+    for i in range(stones.count):
+        bodies.append(BodySpec(f"{STONE_PREFIX}{i}", next_id, k, motion="dem",
+                               center=tuple(float(x) for x in stones.sphere_center[i].mean(axis=0))))
+        tags.append(np.full(k, len(bodies) - 1, dtype=np.int64))
+        next_id += k
+    positions.append(pts)
+    volumes.append(vols)
+    return next_id
+
+
+def reseat(system, stones: RunStones, scn, min_time: float = 0.2) -> dict[str, float]:
+    """Let the run's own DEM (stones and bodies, no fluid force) come to rest before t = 0.
+
+    A DEM system rebuilt from settled positions starts without tangential contact springs: every
+    contact first re-loads its friction, and a caisson on a few stone tips creeps (about 1 mm and
+    0.03 deg in the first 0.05 s, measured) before it holds. The run's DEM is therefore advanced
+    alone, in 0.02 s chunks from ``min_time`` on, until its kinetic energy is below r M g d50 (M
+    the free bodies' and stones' mass, r = ``settle_energy_ratio``) and no sphere is faster than
+    sqrt(2 r g d50), at most 1 s; the solid particles then take the DEM's positions and the
+    bodies' tilt is measured from there (``CoupledSystem`` internals ``_update_kinematics`` and
+    ``_q0``: the coupled step has not started, so no load is lost). Returns what it did.
+    """
+    dem = system.dem
+    cfg = scn.structure.mound
+    g = scn.sph.gravity_m_s2
+    free = dem.host("body_motion") == 0
+    mass = float(np.sum(dem.host("body_mass")[free])) if np.any(free) else 0.0
+    e_limit = cfg.settle_energy_ratio * mass * g * cfg.d50
+    v_limit = math.sqrt(2.0 * cfg.settle_energy_ratio * g * cfg.d50)
+    t, ke, speed = 0.0, math.inf, math.inf
+    while t < 1.0 - 1e-12:
+        dem.advance(0.02)
+        t += 0.02
+        ke = float(dem.kinetic_energy())
+        v = dem.host("velocity")
+        speed = float(np.sqrt(np.max(np.sum(v * v, axis=1))))
+        if t >= min_time - 1e-12 and ke < e_limit and speed < v_limit:
+            break
+    system._update_kinematics(0.0)  # solid particles onto the rested spheres, a_s = 0
+    system._q0 = dem.host("body_quaternion").copy()
+    out = {"reseat_time_s": t, "reseat_kinetic_energy_j": ke, "reseat_max_speed_m_s": speed}
+    if stones.seat is not None:
+        stones.seat.update(out)
+    return out

@@ -1,0 +1,126 @@
+"""Stones of the mound in a run and the caisson's stability outputs (issue 19 items 3-4).
+
+Cheap checks of the pieces: the fluid removed around stones, the stones' solid particles and
+their volume, the MLIT safety factors and the heel moments against hand calculations, the
+pre-run estimate against a direct integration of the pressure, the run summary's onset logic,
+and the scenario errors. The coupled runs themselves are ``tests/validation/breakwater_mound``
+(``slow``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pipelines.caisson_stability import (
+    MOTION_SLIDE_M,
+    heel_moments,
+    hydrostatic_estimate,
+    safety_factors,
+    summarize,
+)
+from pipelines.errors import ScenarioError
+from pipelines.mound_coupling import RunStones, is_stone, stone_bodies
+
+
+def _two_stones() -> RunStones:
+    centers = np.array([[[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]], [[1.0, 0.0, 0.0], [1.0, 0.1, 0.0]]])
+    radii = np.full((2, 2), 0.08)
+    return RunStones(centers, radii, np.array([0.2, 0.25]), np.array([11.0, 21.5]), 1e8, 0.25,
+                     "k", {})
+
+
+def test_fluid_is_removed_within_the_pad_of_every_sphere():
+    """``outside`` agrees point by point with a brute-force distance test."""
+    st = _two_stones()
+    rng = np.random.default_rng(3)
+    pts = np.vstack([rng.uniform(-0.3, 1.3, 4000), rng.uniform(-0.3, 0.4, 4000),
+                     rng.uniform(-0.3, 0.3, 4000)])
+    pad = 0.05
+    keep = st.outside(pts, pad)
+    c = st.sphere_center.reshape(-1, 3)
+    d = np.linalg.norm(pts.T[:, None, :] - c[None], axis=2)
+    brute = ~np.any(d < 0.08 + pad, axis=1)
+    assert np.array_equal(keep, brute)
+    assert 0 < (~keep).sum() < len(keep)  # the test has points on both sides
+
+
+def test_stone_particles_carry_the_stone_volume():
+    """One solid particle per sphere, at its centre, the stone's volume shared among them; one
+    free body per stone with consecutive ids."""
+    st = _two_stones()
+    pos, vol = st.particles()
+    assert np.array_equal(pos.T, st.sphere_center.reshape(-1, 3))
+    assert vol.sum() == pytest.approx(float(np.sum(math.pi / 6.0 * st.diameter**3)), rel=1e-14)
+    assert vol[0] == vol[1] and vol[2] == vol[3]
+    bodies, positions, tags, volumes = [], [], [], []
+    nxt = stone_bodies(st, bodies, positions, tags, volumes, 100)
+    assert nxt == 104 and [b.first_id for b in bodies] == [100, 102]
+    assert all(b.motion == "dem" and is_stone(b.name) for b in bodies)
+    assert [list(t) for t in tags] == [[0, 0], [1, 1]]
+
+
+def test_safety_factors_and_heel_moments_by_hand():
+    """Two loaded particles: a horizontal 100 N at 0.5 m above the heel and an uplift of 50 N
+    2 m seaward of it. M_P = 50 N m, M_U = 100 N m; with W = 1000 N, a = 1 m, mu = 0.6:
+    sliding 0.6 (1000 - 50) / 100 = 5.7, overturning (1000 - 100) / 50 = 18."""
+    heel = np.array([3.0, 0.0, 1.0])
+    pos = np.array([[2.0, 1.0], [0.0, 0.0], [1.5, 1.0]])
+    force = np.array([[100.0, 0.0], [0.0, 0.0], [0.0, 50.0]])
+    m_p, m_u = heel_moments(pos, force, heel)
+    assert (m_p, m_u) == pytest.approx((50.0, 100.0), rel=1e-14)
+    slide, over = safety_factors(1000.0, 1.0, 0.6, 100.0, 50.0, m_p, m_u)
+    assert (slide, over) == pytest.approx((5.7, 18.0), rel=1e-14)
+    # no horizontal load (or one pushing seaward): no factor
+    assert all(math.isnan(x) for x in safety_factors(1000.0, 1.0, 0.6, -5.0, 0.0, -1.0, 0.0))
+
+
+@pytest.mark.parametrize("height", [1.5, 2.5, 4.0])
+def test_estimate_integrates_the_hydrostatic_pressure(height):
+    """P and M_P of the estimate equal a fine trapezoidal integral of rho g (eta - z)+ over the
+    face (partly and fully submerged), the uplift the MLIT triangle."""
+    zc, zt, length, width = 0.7, 1.5, 2.0, 1.6
+    r = hydrostatic_estimate(height, zc, zt, length, width, 2000.0, 0.6, uplift=True)
+    z = np.linspace(zc, zt, 200_001)
+    p = 1000.0 * 9.81 * np.clip(r["eta_m"] - z, 0.0, None)
+    assert r["P_n"] == pytest.approx(width * np.trapezoid(p, z), rel=1e-8)
+    assert r["MP_nm"] == pytest.approx(width * np.trapezoid(p * (z - zc), z), rel=1e-8)
+    assert r["U_n"] == pytest.approx(0.5 * 1000 * 9.81 * (r["eta_m"] - zc) * length * width)
+    assert r["W_n"] == pytest.approx(2000.0 * 9.81 * length * width * (zt - zc))
+
+
+def test_summary_finds_the_onset_and_the_factors_before_it():
+    """A caisson at rest, loaded from t = 0.9 s, sliding from t = 1.0 s: motion starts at the
+    first row past 1 mm; the factors there and their minimum in the 0.1 s before it."""
+    t = np.round(np.arange(0.0, 2.0, 0.01), 10)
+    slide = np.where(t > 1.0, 0.01 * (t - 1.0) + 1.5 * MOTION_SLIDE_M, 0.0)
+    sf = np.where(t >= 0.9, 2.0 - 1.5 * (t - 0.9) / 0.1, np.nan)
+    rows = {"time_s": t, "caisson_slide_m": slide, "caisson_tilt_deg": np.zeros_like(t),
+            "caisson_settle_m": np.zeros_like(t), "caisson_P_n": np.ones_like(t),
+            "caisson_U_n": np.zeros_like(t), "sf_sliding": sf, "sf_overturning": sf}
+    out = summarize(rows)
+    i = int(np.flatnonzero(t > 1.0)[0])
+    assert out["motion_start_s"] == pytest.approx(t[i])
+    assert out["sf_sliding_at_motion_start"] == pytest.approx(sf[i])
+    assert out["sf_sliding_min_before_motion"] == pytest.approx(sf[i])  # decreasing: the last
+    assert out["sf_sliding_min"] == pytest.approx(np.nanmin(sf))
+    rest = summarize({**rows, "caisson_slide_m": np.zeros_like(t)})
+    assert rest["motion_start_s"] is None
+
+
+def test_structure_motion_is_checked():
+    """``structure.motion`` is fixed or free; the stones need a free caisson (seated on them)."""
+    from pipelines.mound_coupling import stones_for_case
+    from pipelines.scenario import load_scenario
+
+    with pytest.raises(ScenarioError, match="key 'structure.motion': expected one of fixed, free"):
+        load_scenario("breakwater-mound-safe", ['structure.motion="sliding"'])
+    scn = load_scenario("breakwater-mound-safe", ['structure.motion="fixed"'])
+    with pytest.raises(ScenarioError, match="structure.motion: a caisson on the"):
+        stones_for_case(scn, [], 0.2, scn.coupling)
+    free = load_scenario("breakwater-mound-safe")
+    body = next(b for b in free.body if b.name == "caisson")
+    assert body.motion == "free" and body.density_kg_m3 == 2000.0
+    assert not any(o.name == "mound" for o in free.obstacle)  # the stones replace the block
