@@ -186,6 +186,16 @@ MORE_CASES = [
      "key 'structure.mound': the mound from x = 2.4 m to 12.6 m"),
     ("breakwater-fracture", "structure.mound.d85_d15=0.8",
      "key 'structure.mound.d85_d15': expected a value >= 1"),
+    ("breakwater-mound-safe", "structure.mound.d_max_m=0",
+     "key 'structure.mound.d_max_m': expected a value > 0"),
+    ("breakwater-mound-safe", "structure.mound.d50_m=-0.3",
+     "key 'structure.mound.d50_m': expected a value > 0"),
+    ("breakwater-mound-safe", "structure.mound.d_max_m=0.9",
+     "key 'structure.mound.d_max_m': the flume width 1.6 m expected at least two largest"),
+    ("breakwater-mound-safe", "structure.mound.crest_center_x_m=11.0",
+     "key 'structure.mound': the mound from x = 8.45 m to 13.55 m"),
+    ("breakwater-mound-safe", 'structure.motion="sliding"',
+     "key 'structure.motion': expected one of fixed, free"),
 ]
 
 
