@@ -84,6 +84,30 @@ def heel_moments(pos: np.ndarray, force: np.ndarray, heel: np.ndarray) -> tuple[
     return m_p, m_u
 
 
+def heel_point(pts: np.ndarray, dx: float) -> tuple[np.ndarray, float]:
+    """The heel (harbour-side bottom edge, at mid-width) of a box of particle centres (3, n),
+    possibly tilted (a caisson seated on stones), and the x of its harbour face [m].
+
+    The box's own axes are the principal axes of the centres (a lattice box of three different
+    edge lengths), each turned to point along the nearest flume axis; the edges are half a
+    spacing outside the outer centres.
+    """
+    c = pts.mean(axis=1)
+    d = pts - c[:, None]
+    w, v = np.linalg.eigh(d @ d.T)
+    axes = np.zeros((3, 3))  # rows: the box's x, y, z in the flume frame
+    free = [0, 1, 2]
+    for k in np.argsort(-w):  # longest first: match each to the flume axis it is closest to
+        a = max(free, key=lambda j: abs(v[j, k]))
+        free.remove(a)
+        axes[a] = v[:, k] * np.sign(v[a, k])
+    local = axes @ d
+    heel_local = np.array([local[0].max() + 0.5 * dx, 0.5 * (local[1].max() + local[1].min()),
+                           local[2].min() - 0.5 * dx])
+    face = np.array([local[0].max() + 0.5 * dx, 0.0, 0.0])
+    return c + axes.T @ heel_local, float((c + axes.T @ face)[0])
+
+
 class StabilityProbeSet:
     """The inner probes, then the caisson's stability columns (module docstring)."""
 
@@ -100,9 +124,8 @@ class StabilityProbeSet:
         dx = scn.sph.particle_spacing_m
         pts = system.body_particle_values(self.k, "position")
         self.com0 = system.body_centers()[self.k].copy()
-        heel0 = np.array([pts[0].max() + 0.5 * dx, float(pts[1].mean()), pts[2].min() - 0.5 * dx])
+        heel0, self.face_x = heel_point(pts, dx)
         self.heel_rel = heel0 - self.com0
-        self.face_x = float(pts[0].max() + 0.5 * dx)
         names = list(probes.names) + list(COLUMNS)
         self.stone_bodies = np.array([b.dem_body for b in bodies if b.name.startswith("stone:")],
                                      dtype=np.int64)

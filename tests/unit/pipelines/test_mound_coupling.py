@@ -124,3 +124,21 @@ def test_structure_motion_is_checked():
     body = next(b for b in free.body if b.name == "caisson")
     assert body.motion == "free" and body.density_kg_m3 == 2000.0
     assert not any(o.name == "mound" for o in free.obstacle)  # the stones replace the block
+
+
+def test_heel_of_a_tilted_box():
+    """The heel of a 10 x 8 x 4 lattice box turned 2.4 deg about y is the turned corner point."""
+    from pipelines.caisson_stability import heel_point
+
+    dx = 0.2
+    g = np.stack(np.meshgrid((np.arange(10) + 0.5) * dx, (np.arange(8) + 0.5) * dx,
+                             (np.arange(4) + 0.5) * dx, indexing="ij")).reshape(3, -1)
+    a = math.radians(2.4)
+    rot = np.array([[math.cos(a), 0.0, math.sin(a)], [0.0, 1.0, 0.0],
+                    [-math.sin(a), 0.0, math.cos(a)]])
+    center = np.array([1.0, 0.8, 0.4])
+    pts = rot @ (g - center[:, None]) + np.array([8.0, 0.8, 1.1])[:, None]
+    heel, face = heel_point(pts, dx)
+    expect = rot @ (np.array([2.0, 0.8, 0.0]) - center) + np.array([8.0, 0.8, 1.1])
+    assert np.allclose(heel, expect, atol=1e-12)
+    assert face == pytest.approx((rot @ np.array([1.0, 0.0, 0.0]))[0] + 8.0, abs=1e-12)
