@@ -66,7 +66,7 @@ class PorousZoneConfig:
         "B of Ergun's turbulent term (1.75; van Gent 1995 beta about 1.1) [-]", ge=0.0))
 
 
-def _mound_geometry(scn: Any, zone: PorousZoneConfig, key: str):
+def _mound_geometry(scn: Any, key: str):
     """(lower, upper, vertices, median D) of a ``mound`` zone from ``[structure.mound]``."""
     from pipelines.mound import profile_vertices, resolve_crest_x
 
@@ -93,7 +93,7 @@ def _geometry(scn: Any, zone: PorousZoneConfig, key: str):
     d = scn.dimension
     v = d - 1
     if zone.shape == "mound":
-        lower, upper, vertices, median = _mound_geometry(scn, zone, key)
+        lower, upper, vertices, median = _mound_geometry(scn, key)
         return lower, upper, vertices, zone.stone_diameter_m or median
     for name, vec in (("lower_m", zone.lower_m), ("upper_m", zone.upper_m)):
         if len(vec) != d:

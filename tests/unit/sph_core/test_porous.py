@@ -1,4 +1,4 @@
-"""Porous zones (sph_core.porous): the Ergun coefficients, the implicit drag kernel, the geometry."""
+"""Porous zones (sph_core.porous): Ergun coefficients, the implicit drag kernel, the geometry."""
 
 from __future__ import annotations
 
