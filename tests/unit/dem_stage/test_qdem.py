@@ -177,13 +177,13 @@ def test_softening_quadruple_dissipates_the_fracture_energy_of_its_band():
     # softening through the CPU kernel: the work of its nodal forces is G_f V / h (crack band,
     # Bazant & Oh 1983) with h its band width; unloading half-way is elastic at (1 - D) E.
     from dem_stage.backends import cpu
-    from dem_stage.system import _band_width
+    from dem_stage.bodies import band_width
 
     e_mod, f_t, g_f = 2.2e9, 1.0e5, 10.0
     lam, mu = lame_parameters(e_mod, 0.0)
     rest = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float) * 0.2
     vol = np.array([tetra_volume(rest)])
-    h = float(_band_width(rest[None], vol)[0])
+    h = float(band_width(rest[None], vol)[0])
     k_u = 2.0 * g_f * e_mod / (f_t**2 * h)
     tets = np.arange(4)[None].astype(np.int64)
     dm_inv = np.linalg.inv(np.stack([rest[1] - rest[0], rest[2] - rest[0], rest[3] - rest[0]],
