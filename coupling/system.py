@@ -47,7 +47,7 @@ import numpy as np
 from coupling import coupling_math
 from coupling.backends import cpu as backend
 from sph_core.errors import InputError
-from sph_core.system import FluidSystem
+from sph_core.system import FluidSystem, ParticleSet
 
 MOTIONS = {"fixed": backend.FIXED, "prescribed": backend.PRESCRIBED, "dem": backend.DEM}
 #: laws of a "prescribed" body motion (``BodySpec.profile``).
@@ -305,28 +305,117 @@ class CoupledSystem:
         self._update_kinematics(0.0)
 
     # ---- the FluidSystem interface (so run loops treat both alike) ---------------------------
-    def __getattr__(self, name: str):
-        # only called for names CoupledSystem lacks: fluid, solids, params, time, step_count, ...
-        if name == "sph":
-            raise AttributeError(name)
-        return getattr(self.sph, name)
+    # What the run loop, the probes, the monitors and the restart use of a fluid system, named
+    # one by one: the state (fluid, solids, time, step_count) lives in ``self.sph`` and is read
+    # and restored through it; everything else of the fluid is reached as ``system.sph.<name>``.
+    @property
+    def fluid(self) -> ParticleSet:
+        """The fluid particles (``sph.fluid``)."""
+        return self.sph.fluid
 
-    def __setattr__(self, name: str, value) -> None:
-        # state a run loop restores from a checkpoint lives in the fluid system
-        if name in ("time", "step_count", "fluid", "solids"):
-            setattr(self.sph, name, value)
-        else:
-            object.__setattr__(self, name, value)
+    @fluid.setter
+    def fluid(self, value: ParticleSet) -> None:
+        self.sph.fluid = value
+
+    @property
+    def solids(self) -> ParticleSet:
+        """The solid particles: walls and bodies (``sph.solids``)."""
+        return self.sph.solids
+
+    @solids.setter
+    def solids(self, value: ParticleSet) -> None:
+        self.sph.solids = value
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return self.sph.time
+
+    @time.setter
+    def time(self, value: float) -> None:
+        self.sph.time = value
+
+    @property
+    def step_count(self) -> int:
+        """Steps taken."""
+        return self.sph.step_count
+
+    @step_count.setter
+    def step_count(self, value: int) -> None:
+        self.sph.step_count = value
+
+    @property
+    def params(self):
+        """The fluid's ``SphParameters``."""
+        return self.sph.params
+
+    @property
+    def timer(self):
+        """The phase timer the fluid, the coupling and the DEM share."""
+        return self.sph.timer
+
+    @property
+    def backend(self) -> str:
+        """``"cpu"`` or ``"cuda"``."""
+        return self.sph.backend
+
+    @property
+    def precision(self) -> str:
+        """``"float64"`` or ``"float32"`` (the fluid's storage)."""
+        return self.sph.precision
+
+    @property
+    def dtype(self):
+        """The fluid's floating-point type."""
+        return self.sph.dtype
+
+    @property
+    def kernels(self):
+        """The fluid backend's kernel module (device transfers, reductions)."""
+        return self.sph.kernels
+
+    @property
+    def grid(self):
+        """The fluid's cell grid."""
+        return self.sph.grid
+
+    @property
+    def solids_move(self) -> bool:
+        """Whether solid particles move (always, with bodies)."""
+        return self.sph.solids_move
 
     @property
     def wall_no_slip(self) -> bool:
         """Whether the viscous term sees the Adami no-slip wall velocity (``sph_core``)."""
         return bool(self.sph.params.wall_no_slip)
 
-    @property
-    def time(self) -> float:
-        """Simulated time [s]."""
-        return self.sph.time
+    def sort(self) -> None:
+        """Cell-sort both families (``FluidSystem.sort``; idempotent)."""
+        self.sph.sort()
+
+    def compute_pressures(self) -> None:
+        """Fluid and solid pressures of the current state (``FluidSystem.compute_pressures``)."""
+        self.sph.compute_pressures()
+
+    def stable_dt(self) -> float:
+        """The fluid's stable step [s] (the DEM sub-steps inside it)."""
+        return self.sph.stable_dt()
+
+    def host(self, family: str, name: str) -> np.ndarray:
+        """A host copy of ``family`` ("fluid" or "solids") field ``name``."""
+        return self.sph.host(family, name)
+
+    def to_host(self):
+        """Host copies of (fluid, solids)."""
+        return self.sph.to_host()
+
+    def interpolate(self, points: np.ndarray):
+        """Fluid (pressure, velocity) at ``points`` (``FluidSystem.interpolate``)."""
+        return self.sph.interpolate(points)
+
+    def load_state(self, fluid: ParticleSet, solids: ParticleSet) -> None:
+        """Replace both particle families by host ones (a restart; ``FluidSystem.load_state``)."""
+        self.sph.load_state(fluid, solids)
 
     def check_health(self, density_band: tuple[float, float] = (0.5, 2.0)) -> str | None:
         """The fluid diagnostic, or one naming a body that fluid has entered, else None."""
