@@ -194,8 +194,8 @@ class ImpactMonitor:
         if getattr(scn, "impact", None) is None or not scn.impact.structure:
             return None
         st = getattr(scn, "structure", None)
-        if getattr(system, "dem", None) is None and not (st is not None and st.fracture):
-            raise ScenarioError("impact: the struck bodies are not in a DEM (expected free bodies)")
+        # Scenario.validate (validate_impact) refused struck bodies that no DEM will hold
+        assert getattr(system, "dem", None) is not None or (st is not None and st.fracture)
         return cls(scn, system)
 
     def _start(self, system) -> None:
