@@ -157,3 +157,28 @@ def test_one_and_two_threads_identical():
         out.append(run.stdout.strip())
     assert float(out[0].split()[-1]) > 0.0  # the flow moved
     assert out[0] == out[1]
+
+
+def test_fine_sand_zone_in_a_dam_break_stays_stable():
+    """A zone of fine sand (D = 0.5 mm: a dt = 0.4, b |v| dt up to ~4 at the surge, where an
+    explicit drag step would reverse and amplify the velocity) in the path of a dam-break surge:
+    the run stays healthy, and the water in the zone seeps at Darcy-Forchheimer speeds, below the
+    terminal speed at a hydraulic gradient of 10 (0.024 m/s), while the surge runs at ~1 m/s."""
+    from pipelines.case import build_case
+    from pipelines.scenario import load_scenario
+
+    zone = ("porous_zone=[{lower_m=[0.17, 0.0], upper_m=[0.5, 0.05], porosity=0.4, "
+            "stone_diameter_m=0.0005}]")
+    scn = load_scenario("dam-break-2d", ["sph.particle_spacing_m=0.0073", zone])
+    system = build_case(scn).system()
+    while system.time < 0.25:
+        system.step()
+    assert system.check_health() is None
+    f = system.fluid
+    a, b = system.porous_zones.coef[0]
+    terminal = 2 * 98.1 / (a + np.sqrt(a * a + 4 * b * 98.1))
+    speed = np.linalg.norm(f.velocity, axis=0)
+    inside = system.porous_zones.membership(f.position) >= 0
+    assert inside.sum() >= 10
+    assert np.median(speed[inside]) < terminal
+    assert speed[~inside].max() > 0.5
