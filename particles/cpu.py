@@ -152,6 +152,33 @@ def sum_ints(values):
     return total
 
 
+# ---- array management (``particles.cuda`` has the same names; the CPU "device" is the host) ---
+
+def to_device(array: np.ndarray, dtype=None) -> np.ndarray:
+    """The array itself (C-contiguous, cast when ``dtype`` differs)."""
+    return np.ascontiguousarray(array, dtype=dtype)
+
+
+def to_host(array: np.ndarray) -> np.ndarray:
+    """The array itself (no copy)."""
+    return array
+
+
+def zeros(shape, dtype=np.float64) -> np.ndarray:
+    """An array of zeros."""
+    return np.zeros(shape, dtype=dtype)
+
+
+def copy(array: np.ndarray) -> np.ndarray:
+    """A copy of the array."""
+    return array.copy()
+
+
+def fill_zero(array: np.ndarray) -> None:
+    """Set every element to zero."""
+    array[...] = 0
+
+
 def empty_scratch(n: int) -> np.ndarray:
     """An int64 scratch buffer of n entries (the CUDA module has the same name)."""
     return np.empty(max(n, 1), dtype=np.int64)

@@ -49,6 +49,28 @@ def scratch(name: str, size: int, dtype=np.int64):
     return buf
 
 
+def to_device(array: np.ndarray, dtype=None):
+    """Copy a host array to the device (C-contiguous, cast to ``dtype`` when given)."""
+    return cuda.to_device(np.ascontiguousarray(array, dtype=dtype))
+
+
+def to_host(array) -> np.ndarray:
+    """Copy a device array to a new host array."""
+    return array.copy_to_host()
+
+
+def zeros(shape, dtype=np.float64):
+    """A device array of zeros."""
+    return cuda.to_device(np.zeros(shape, dtype=dtype))
+
+
+def copy(array):
+    """A device copy of a device array (no host round trip)."""
+    out = cuda.device_array(array.shape, dtype=array.dtype)
+    out.copy_to_device(array)
+    return out
+
+
 def empty_scratch(n: int):
     """An int64 device scratch buffer of n entries."""
     return cuda.device_array(max(n, 1), dtype=np.int64)

@@ -24,7 +24,6 @@ import os
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numba
-import numpy as np
 from numba import prange
 
 from particles import cpu as grid
@@ -348,34 +347,12 @@ def update_body_spheres(
             body_quaternion, body_velocity, body_omega, position, velocity, omega)
 
 
-def to_device(array: np.ndarray, dtype=None) -> np.ndarray:
-    """The array itself (the CPU backend's "device" is the host); cast when ``dtype`` differs."""
-    return np.ascontiguousarray(array, dtype=dtype)
-
-
-def to_host(array: np.ndarray) -> np.ndarray:
-    """The array itself (no copy on the CPU backend)."""
-    return array
-
-
-def zeros(shape, dtype=np.float64) -> np.ndarray:
-    """An array of zeros."""
-    return np.zeros(shape, dtype=dtype)
-
-
-def copy(array: np.ndarray) -> np.ndarray:
-    """A copy of the array."""
-    return array.copy()
-
-
-def fill_zero(array: np.ndarray) -> None:
-    """Set every element to zero."""
-    array[...] = 0
-
-
-def empty_int(n: int) -> np.ndarray:
-    """int64 zeros of length n (helper for callers that need typed empty arrays)."""
-    return np.zeros(n, dtype=np.int64)
+# Array management: the host arrays themselves (``particles.cpu``; the CUDA backend's are copies).
+to_device = grid.to_device
+to_host = grid.to_host
+zeros = grid.zeros
+copy = grid.copy
+fill_zero = grid.fill_zero
 
 
 # ---------------------------------------------------------------------------- the sub-step loop

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import cuda, float64
 
 from particles import cuda as grid
@@ -564,25 +563,8 @@ def collect_struck_contacts(spheres, body: int, contact_force, wall_force, count
             velocity, radius, counter, rows_int, rows_float)
 
 
-# ---- array management (the CPU backend has the same names) ---------------------------------------
-
-def to_device(array: np.ndarray, dtype=None):
-    """Copy a host array to the device (C-contiguous, cast to ``dtype`` when given)."""
-    return cuda.to_device(np.ascontiguousarray(array, dtype=dtype))
-
-
-def to_host(array) -> np.ndarray:
-    """Copy a device array to a new host array."""
-    return array.copy_to_host()
-
-
-def zeros(shape, dtype=np.float64):
-    """A device array of zeros."""
-    return cuda.to_device(np.zeros(shape, dtype=dtype))
-
-
-def copy(array):
-    """A device copy of a device array (no host round trip)."""
-    out = cuda.device_array(array.shape, dtype=array.dtype)
-    out.copy_to_device(array)
-    return out
+# ---- array management (``particles.cuda``; the CPU backend has the same names) ----------------
+to_device = grid.to_device
+to_host = grid.to_host
+zeros = grid.zeros
+copy = grid.copy
