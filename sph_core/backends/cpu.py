@@ -17,6 +17,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from particles import cpu as grid
 from sph_core import fluid_math, kernel_math
 from sph_core.backends import compile_composite
 from sph_core.kernel_math import SUPPORT_CELLS
@@ -99,15 +100,13 @@ def min_image(d, length, periodic):
     return d
 
 
-@njit(parallel=True, cache=True)
-def compute_cell_ids(pos, grid_lo, grid_inv_cell, grid_n, cell_id):
-    """Linear cell index of every particle. pos (3, n) [m] -> cell_id (n,) int64."""
-    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
-    for i in prange(pos.shape[1]):
-        cx = cell_coord(pos[0, i], grid_lo[0], grid_inv_cell[0], nx)
-        cy = cell_coord(pos[1, i], grid_lo[1], grid_inv_cell[1], ny)
-        cz = cell_coord(pos[2, i], grid_lo[2], grid_inv_cell[2], nz)
-        cell_id[i] = (cz * ny + cy) * nx + cx
+# The cell sort and the gathers are the particle-grid primitives of ``particles.cpu`` (shared with
+# the DEM stage; positions by column, cells x fastest as ``cell_coord`` here).
+compute_cell_ids = grid.compute_cell_ids
+gather_rows = grid.gather_rows
+gather_values = grid.gather_values
+gather_ids = grid.gather_ids
+same_ints = grid.same_ints
 
 
 @njit(cache=True)
@@ -121,50 +120,7 @@ def counting_sort(cell_id, n_cells, order, cell_start):
         cell_start: (n_cells + 1,) int64 output; cell c holds sorted slots
             cell_start[c] .. cell_start[c+1]-1.
     """
-    cell_start[:] = 0
-    for i in range(cell_id.shape[0]):
-        cell_start[cell_id[i] + 1] += 1
-    for c in range(n_cells):
-        cell_start[c + 1] += cell_start[c]
-    fill = cell_start[:-1].copy()
-    for i in range(cell_id.shape[0]):
-        c = cell_id[i]
-        order[fill[c]] = i
-        fill[c] += 1
-
-
-@njit(parallel=True, cache=True)
-def gather_rows(src, order, dst):
-    """dst[:, i] = src[:, order[i]] for a (k, n) float64 array."""
-    for i in prange(order.shape[0]):
-        j = order[i]
-        for k in range(src.shape[0]):
-            dst[k, i] = src[k, j]
-
-
-@njit(parallel=True, cache=True)
-def gather_values(src, order, dst):
-    """dst[i] = src[order[i]] for an (n,) float64 array."""
-    for i in prange(order.shape[0]):
-        dst[i] = src[order[i]]
-
-
-@njit(cache=True)
-def same_ints(a, b):
-    """True if the (n,) int64 arrays ``a`` and ``b`` are equal (stops at the first difference)."""
-    if a.shape[0] != b.shape[0]:
-        return False
-    for i in range(a.shape[0]):
-        if a[i] != b[i]:
-            return False
-    return True
-
-
-@njit(parallel=True, cache=True)
-def gather_ids(src, order, dst):
-    """dst[i] = src[order[i]] for an (n,) int64 array."""
-    for i in prange(order.shape[0]):
-        dst[i] = src[order[i]]
+    grid.counting_sort(cell_id, cell_start[: n_cells + 1], np.empty(n_cells, np.int64), order)
 
 
 @njit(parallel=True, cache=True)

@@ -34,8 +34,9 @@ import math
 import os
 
 import numpy as np
-from numba import cuda, float64, int64
+from numba import cuda, float64
 
+from particles import cuda as grid
 from sph_core import fluid_math, kernel_math
 from sph_core.backends import compile_composite
 from sph_core.kernel_math import SUPPORT_CELLS
@@ -148,19 +149,6 @@ def set_threads(n: int) -> None:
     """CPU thread count: no effect on the GPU backend."""
 
 
-_scratch: dict[tuple, object] = {}
-
-
-def _buffer(name: str, size: int, dtype):
-    """A cached device scratch buffer of at least ``size`` elements (kernels never allocate)."""
-    key = (name, np.dtype(dtype).str)
-    buf = _scratch.get(key)
-    if buf is None or buf.shape[0] < size:
-        buf = cuda.device_array(max(size, 1), dtype=dtype)
-        _scratch[key] = buf
-    return buf
-
-
 def _blocks(n: int, tpb: int = THREADS_PER_BLOCK) -> int:
     return (n + tpb - 1) // tpb
 
@@ -170,111 +158,12 @@ def _real(like):
     return like.dtype.type
 
 
-# ---- cell sort -----------------------------------------------------------------------------------
+# ---- cell sort (the particle-grid primitives of ``particles.cuda``, shared with the DEM stage) --
 
-@cuda.jit
-def _cell_ids_kernel(pos, grid_lo, grid_inv_cell, grid_n, cell_id):
-    i = cuda.grid(1)
-    if i >= pos.shape[1]:
-        return
-    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
-    cx = cell_coord(pos[0, i], grid_lo[0], grid_inv_cell[0], nx)
-    cy = cell_coord(pos[1, i], grid_lo[1], grid_inv_cell[1], ny)
-    cz = cell_coord(pos[2, i], grid_lo[2], grid_inv_cell[2], nz)
-    cell_id[i] = (cz * ny + cy) * nx + cx
-
-
-def compute_cell_ids(pos, grid_lo, grid_inv_cell, grid_n, cell_id) -> None:
-    """Linear cell index of every particle. pos (3, n) [m] -> cell_id (n,) int64."""
-    n = pos.shape[1]
-    if n:
-        _cell_ids_kernel[_blocks(n), THREADS_PER_BLOCK](pos, grid_lo, grid_inv_cell, grid_n,
-                                                        cell_id)
-
-
-@cuda.jit
-def _fill_int_kernel(values, v):
-    i = cuda.grid(1)
-    if i < values.shape[0]:
-        values[i] = v
-
-
-@cuda.jit
-def _histogram_kernel(cell_id, counts):
-    i = cuda.grid(1)
-    if i < cell_id.shape[0]:
-        cuda.atomic.add(counts, cell_id[i] + 1, 1)
-
-
-@cuda.jit
-def _scan_blocks_kernel(data, n, block_sums):
-    """Inclusive Hillis-Steele scan of each block of SCAN_THREADS values; block totals out."""
-    tmp = cuda.shared.array(SCAN_THREADS, int64)
-    t = cuda.threadIdx.x
-    i = cuda.blockIdx.x * SCAN_THREADS + t
-    tmp[t] = data[i] if i < n else 0
-    cuda.syncthreads()
-    offset = 1
-    while offset < SCAN_THREADS:
-        v = tmp[t - offset] if t >= offset else 0
-        cuda.syncthreads()
-        tmp[t] += v
-        cuda.syncthreads()
-        offset *= 2
-    if i < n:
-        data[i] = tmp[t]
-    if t == SCAN_THREADS - 1:
-        block_sums[cuda.blockIdx.x] = tmp[t]
-
-
-@cuda.jit
-def _add_block_offsets_kernel(data, n, block_sums):
-    b = cuda.blockIdx.x
-    i = b * SCAN_THREADS + cuda.threadIdx.x
-    if b > 0 and i < n:
-        data[i] += block_sums[b - 1]
-
-
-def _inclusive_scan(data, n: int, level: int = 0) -> None:
-    """In-place inclusive prefix sum of data[:n] (int64 device array), hierarchical."""
-    nb = _blocks(n, SCAN_THREADS)
-    sums = _buffer(f"scan{level}", nb, np.int64)
-    _scan_blocks_kernel[nb, SCAN_THREADS](data, n, sums)
-    if nb > 1:
-        _inclusive_scan(sums, nb, level + 1)
-        _add_block_offsets_kernel[nb, SCAN_THREADS](data, n, sums)
-
-
-@cuda.jit
-def _copy_int_kernel(src, dst, n):
-    i = cuda.grid(1)
-    if i < n:
-        dst[i] = src[i]
-
-
-@cuda.jit
-def _scatter_kernel(cell_id, fill, order):
-    i = cuda.grid(1)
-    if i < cell_id.shape[0]:
-        slot = cuda.atomic.add(fill, cell_id[i], 1)
-        order[slot] = i
-
-
-@cuda.jit
-def _sort_cells_kernel(cell_start, n_cells, order):
-    """Insertion sort of each cell's slots by original index (restores the stable order)."""
-    c = cuda.grid(1)
-    if c >= n_cells:
-        return
-    lo = cell_start[c]
-    hi = cell_start[c + 1]
-    for k in range(lo + 1, hi):
-        v = order[k]
-        j = k - 1
-        while j >= lo and order[j] > v:
-            order[j + 1] = order[j]
-            j -= 1
-        order[j + 1] = v
+compute_cell_ids = grid.compute_cell_ids
+gather_rows = grid.gather_rows
+gather_values = grid.gather_values
+gather_ids = grid.gather_ids
 
 
 def counting_sort(cell_id, n_cells, order, cell_start) -> None:
@@ -287,52 +176,7 @@ def counting_sort(cell_id, n_cells, order, cell_start) -> None:
         cell_start: (n_cells + 1,) int64 output; cell c holds sorted slots
             cell_start[c] .. cell_start[c+1]-1.
     """
-    n = cell_id.shape[0]
-    m = n_cells + 1
-    _fill_int_kernel[_blocks(m), THREADS_PER_BLOCK](cell_start, 0)
-    if n == 0:
-        return
-    _histogram_kernel[_blocks(n), THREADS_PER_BLOCK](cell_id, cell_start)
-    _inclusive_scan(cell_start, m)
-    fill = _buffer("fill", n_cells, np.int64)
-    _copy_int_kernel[_blocks(n_cells), THREADS_PER_BLOCK](cell_start, fill, n_cells)
-    _scatter_kernel[_blocks(n), THREADS_PER_BLOCK](cell_id, fill, order)
-    _sort_cells_kernel[_blocks(n_cells), THREADS_PER_BLOCK](cell_start, n_cells, order)
-
-
-@cuda.jit
-def _gather_rows_kernel(src, order, dst):
-    i = cuda.grid(1)
-    if i < order.shape[0]:
-        j = order[i]
-        for k in range(src.shape[0]):
-            dst[k, i] = src[k, j]
-
-
-@cuda.jit
-def _gather_values_kernel(src, order, dst):
-    i = cuda.grid(1)
-    if i < order.shape[0]:
-        dst[i] = src[order[i]]
-
-
-def gather_rows(src, order, dst) -> None:
-    """dst[:, i] = src[:, order[i]] for a (k, n) array."""
-    n = order.shape[0]
-    if n:
-        _gather_rows_kernel[_blocks(n), THREADS_PER_BLOCK](src, order, dst)
-
-
-def gather_values(src, order, dst) -> None:
-    """dst[i] = src[order[i]] for an (n,) float array."""
-    n = order.shape[0]
-    if n:
-        _gather_values_kernel[_blocks(n), THREADS_PER_BLOCK](src, order, dst)
-
-
-def gather_ids(src, order, dst) -> None:
-    """dst[i] = src[order[i]] for an (n,) int64 array."""
-    gather_values(src, order, dst)
+    grid.counting_sort(cell_id, cell_start[: n_cells + 1], grid.scratch("fill", n_cells), order)
 
 
 # ---- fluid state and interactions ----------------------------------------------------------------
