@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipelines.beach import beach_points, normal_distance
 from pipelines.errors import ScenarioError
 from pipelines.porous_tables import porous_zones
 from pipelines.scenario import Block, Scenario
@@ -150,6 +151,9 @@ def build_case(scn: Scenario, source: str = "scenario") -> Case:
     for ob in scn.obstacle:
         obstacle_pts.append(_obstacle_points(ob, dx, dim))
         fluid_mask &= ~_inside(grid_pts, ob.lower_m, ob.upper_m, dim, pad=0.5 * dx)
+    if scn.beach is not None:  # a plane beach (pipelines.beach): fluid dx/2 or more above it
+        obstacle_pts.append(beach_points(scn.beach, lower, upper_eff, dx, layers))
+        fluid_mask &= normal_distance(scn.beach, grid_pts[0], grid_pts[v], lower[v]) >= 0.5 * dx
     fluid_pts = grid_pts[:, fluid_mask]
     if fluid_pts.shape[1] == 0:
         raise ScenarioError(f"{source}: the [[fluid]] blocks contain no particle at spacing {dx} m")
@@ -203,6 +207,7 @@ def build_case(scn: Scenario, source: str = "scenario") -> Case:
         shifting_coefficient=s.shifting_coefficient,
         artificial_viscosity=s.artificial_viscosity,
         wall_no_slip=s.wall_no_slip,
+        wall_correction=s.wall_correction,
         domain_lower=tuple(grid_lo),
         domain_upper=tuple(grid_hi),
         periodic=tuple(bool(periodic[k]) if k < dim else False for k in range(3)),

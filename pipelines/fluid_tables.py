@@ -44,6 +44,11 @@ class SphConfig:
     wall_no_slip: bool = field(
         default=True, metadata=meta("no-slip walls: viscosity sees 2 v_s - v~_s (Adami 2012)")
     )
+    wall_correction: str = field(default="full", metadata=meta(
+        "what the velocity correction with solids adopts of v_s - v': full (the source method), "
+        "normal (its normal part, a free-slip correction) or approach (the normal part of an "
+        "approach only); sph_core.fluid_math.correction_pair_velocity",
+        choices=("full", "normal", "approach")))
     gravity_m_s2: float = field(default=9.81, metadata=meta("magnitude of gravity [m/s^2]", ge=0))
 
 

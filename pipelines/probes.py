@@ -1,4 +1,4 @@
-"""Probes sampled during a run: pressure at a point, water height at a gauge, surge front.
+"""Probes sampled during a run: pressure at a point, water height at a gauge, surge front and tip.
 
 Pressure is the Shepard-normalised kernel interpolation of the fluid pressure, so a point on a wall
 (half a kernel of fluid) still reads the local pressure. Water height at a gauge is the highest
@@ -8,6 +8,24 @@ the largest x on a line half a spacing above the floor (on the tank's centre lin
 volume fraction is at least 1/2, measured from the back wall. Using the 1/2 iso-line of the fluid
 volume fraction (as a VOF method would) rather than the foremost particle makes the front
 independent of single particles that run ahead of the tongue.
+
+The 1/2 line lags the tip of a thin tongue: on the line through the centres of one layer of
+particles the fraction is 0.50 (Wendland C2, h = 1.5 dx), and 0.37 at the last particle. A
+``front_tip`` probe reports the wave tip as experiments track it, the foremost wet point on the
+floor: on the same floor line, the end of the wet run that holds the half-fraction front, wet
+meaning a fraction of at least f_tip = dx^d W(dx/2), what one particle gives half a spacing from
+its centre (0.199 in 2-D at h = 1.5 dx). A particle resting on the floor therefore wets the floor
+out to about its own half-spacing; a droplet ahead of the tongue, separated by a dry gap, and
+fluid lifted off the floor by more than about a spacing do not count.
+
+A ``runup`` probe is the same tip on a plane beach (``pipelines.beach``): on a line half a
+spacing above the slope, the end of the wet run that holds the last half-fraction point, reported
+as the run-up R, the height of the slope's surface under that point above the still-water level
+(R = z_s - floor - d, d the deepest fluid block's top). At rest this reads about one spacing
+below 0: the lattice holds no water thinner than a particle, so the still-water wedge ends where
+the depth is about dx (tests/validation/solitary_runup). ``write_runup_summary`` therefore puts
+into ``runup.json`` the rise of the tip above its own still-water reading, ``max_runup_m`` =
+max_t R(t) - R(0), with both readings (``max_reading_m``, ``initial_m``).
 
 A ``surface`` probe reads a solid: the extrapolated pressure of the solid particles nearest the
 point (``solids.pressure``, Adami et al. 2012, doi:10.1016/j.jcp.2012.05.005), i.e. the pressure
@@ -36,13 +54,19 @@ Pressure as a sensor measures it (``pressure`` and ``surface`` probes):
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
+from pipelines.beach import BeachConfig, slope_line
 from pipelines.errors import ScenarioError
-from pipelines.scenario import Probe
+from pipelines.output import ProbeLog, atomic_write_json
+from pipelines.scenario import Probe, Scenario
+from sph_core import kernel_math
 from sph_core.system import FluidSystem
 
 PRESSURE_KINDS = ("pressure", "surface")
+FLOOR_LINE_KINDS = ("front", "front_tip")
 
 
 class MovingAverage:
@@ -195,9 +219,10 @@ class ProbeSet:
 
     def __init__(
         self, probes: tuple[Probe, ...], dim: int, tank_lower: np.ndarray, tank_upper: np.ndarray,
-        spacing: float,
+        spacing: float, beach: BeachConfig | None = None, still_water_m: float = 0.0,
     ) -> None:
         self.probes = probes
+        self.still_water_m = still_water_m
         self.dim = dim
         v = dim - 1
         self.vertical = v
@@ -218,11 +243,19 @@ class ProbeSet:
             if p.kind == "height":
                 self._line_z[i] = np.arange(tank_lower[v] + 0.25 * spacing,
                                             tank_upper[v] + 2 * spacing, 0.25 * spacing)
-            elif p.kind == "front":
+            elif p.kind in FLOOR_LINE_KINDS:
                 self._line_z[i] = np.arange(tank_lower[0] + 0.25 * spacing, tank_upper[0],
                                             0.25 * spacing)
         self._lines = {i: self._line_points(p, i, tank_lower, tank_upper)
-                       for i, p in enumerate(probes) if p.kind not in PRESSURE_KINDS}
+                       for i, p in enumerate(probes)
+                       if p.kind not in (*PRESSURE_KINDS, "runup")}
+        for i, p in enumerate(probes):
+            if p.kind == "runup":
+                if beach is None:
+                    raise ScenarioError(f"probe '{p.name}': key 'kind': a runup probe expects a "
+                                        "[beach] table (a slope)")
+                self._line_z[i], self._lines[i] = slope_line(beach, tank_lower, tank_upper,
+                                                             spacing)
 
     def _line_points(self, p: Probe, i: int, tank_lower: np.ndarray,
                      tank_upper: np.ndarray) -> np.ndarray:
@@ -287,6 +320,11 @@ class ProbeSet:
             if p.kind in PRESSURE_KINDS:
                 raw = pressure[sl] if p.kind == "pressure" else solid_pressure[sl]
                 values.append(float(np.dot(self._face(i, system)[1], raw)))
+            elif p.kind in ("front_tip", "runup"):
+                level = tip_fraction(self.spacing, self.dim, system.params.h / self.spacing)
+                tip = _tip_crossing(self._line_z[i], fraction[sl], level)
+                values.append(tip - self.still_water_m if p.kind == "runup"
+                              else tip - self.tank_lower[0])
             else:
                 axis = self.vertical if p.kind == "height" else 0
                 values.append(_last_crossing(self._line_z[i], fraction[sl])
@@ -394,13 +432,71 @@ def _min_image(d: np.ndarray, grid) -> np.ndarray:
     return d
 
 
+def tip_fraction(spacing: float, dim: int, smoothing_ratio: float = 1.5) -> float:
+    """f_tip = dx^d W(dx/2): the volume fraction one particle gives half a spacing away [-].
+
+    Args:
+        spacing: particle spacing dx [m].
+        dim: 2 or 3.
+        smoothing_ratio: h/dx of the kernel the fraction is interpolated with.
+    """
+    h = smoothing_ratio * spacing
+    norm = kernel_math.wendland_c2_norm(dim, h)
+    return float(spacing ** dim * kernel_math.wendland_c2(0.5 * spacing, h, norm))
+
+
+def _crossing(s: np.ndarray, fraction: np.ndarray, k: int, level: float) -> float:
+    """Coordinate past sample k (fraction >= level) where the line falls to ``level``."""
+    sk = s[k]
+    if k + 1 < s.size and fraction[k] != fraction[k + 1]:  # linear interpolation of the crossing
+        sk += (fraction[k] - level) / (fraction[k] - fraction[k + 1]) * (s[k + 1] - s[k])
+    return float(sk)
+
+
 def _last_crossing(s: np.ndarray, fraction: np.ndarray) -> float:
     """Largest coordinate along a sample line where the volume fraction is still >= 1/2."""
     wet = np.nonzero(fraction >= 0.5)[0]
     if wet.size == 0:
         return float(s[0] - 0.25 * (s[1] - s[0])) if s.size > 1 else 0.0
-    k = wet[-1]
-    sk = s[k]
-    if k + 1 < s.size and fraction[k] != fraction[k + 1]:  # linear interpolation of the crossing
-        sk += (fraction[k] - 0.5) / (fraction[k] - fraction[k + 1]) * (s[k + 1] - s[k])
-    return float(sk)
+    return _crossing(s, fraction, int(wet[-1]), 0.5)
+
+
+def _tip_crossing(s: np.ndarray, fraction: np.ndarray, level: float) -> float:
+    """End of the run with fraction >= ``level`` that holds the last point >= 1/2 (the tip).
+
+    With no point >= 1/2 the run starts at the first point >= ``level``; a line with none is dry
+    (the same value as ``_last_crossing``).
+    """
+    half = np.nonzero(fraction >= 0.5)[0]
+    wet = np.nonzero(fraction >= level)[0]
+    if wet.size == 0:
+        return float(s[0] - 0.25 * (s[1] - s[0])) if s.size > 1 else 0.0
+    k = int(half[-1]) if half.size else int(wet[0])
+    dry = np.nonzero(fraction[k:] < level)[0]
+    end = k + int(dry[0]) - 1 if dry.size else s.size - 1
+    return _crossing(s, fraction, end, level)
+
+
+def write_runup_summary(scn: Scenario, out_dir) -> dict | None:
+    """``runup.json``: ``max_runup_m`` = max_t R - R(t = 0) of each runup probe, and its time.
+
+    Returns the summary, or None when the scenario has no runup probe.
+    """
+    names = [p.name for p in scn.probe if p.kind == "runup"]
+    path = Path(out_dir) / "probes.csv"
+    if not names or not path.exists():
+        return None
+    rows = np.array(ProbeLog.read(path), dtype=np.float64)
+    if rows.size == 0:
+        return None
+    with path.open() as f:
+        columns = f.readline().strip().split(",")
+    out = {"probes": {}}
+    for name in names:
+        col = rows[:, columns.index(name)]
+        k = int(np.argmax(col))
+        out["probes"][name] = {"max_runup_m": float(col[k] - col[0]), "time_s": float(rows[k, 0]),
+                               "max_reading_m": float(col[k]), "initial_m": float(col[0])}
+    out["max_runup_m"] = max(v["max_runup_m"] for v in out["probes"].values())
+    atomic_write_json(Path(out_dir) / "runup.json", out)
+    return out

@@ -44,7 +44,7 @@ from pipelines.output import (
     save_checkpoint,
     scenario_fingerprint,
 )
-from pipelines.probes import ProbeSet
+from pipelines.probes import ProbeSet, write_runup_summary
 from pipelines.progress import ProgressReporter
 from pipelines.scenario import Scenario
 from sph_core.system import FluidSystem, ParticleSet
@@ -119,7 +119,8 @@ class Runner:
         self.system: FluidSystem = self.case.system(backend=backend, precision=precision)
         tl, tu = self.case.tank_lower, self.case.tank_upper
         self.probes = ProbeSet(scenario.probe, scenario.dimension, tl, tu,
-                               scenario.sph.particle_spacing_m)
+                               scenario.sph.particle_spacing_m, beach=scenario.beach,
+                               still_water_m=scenario.water_depth())
         self.sensor_probes = self.probes  # sensor filter state goes into the checkpoint
         if coupled:
             self.probes = BodyProbeSet(self.probes, self.system.bodies, scenario.dimension)
@@ -297,6 +298,7 @@ class Runner:
             atomic_write_json(self.out_dir / "run.json", info)
         if self.stability is not None:  # stability.json (+ PNGs) from the whole probes.csv
             write_summary(self.out_dir, self.stability.constants(), self.pictures)
+        write_runup_summary(scn, self.out_dir)  # runup.json where there are runup probes
         if self.pictures:
             from pipelines import plots, report  # noqa: PLC0415 (issue 20: report.html, plots)
 

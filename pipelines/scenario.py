@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from pipelines.beach import BeachConfig
 from pipelines.bodies import BodyConfig, CouplingConfig, validate_bodies
 from pipelines.config import apply_overrides, from_dict, meta, read_toml
 from pipelines.damage_config import (
@@ -41,9 +42,11 @@ class Block:
 
 @dataclass(frozen=True)
 class Probe:
-    """A probe: ``pressure``, ``height``, ``front`` or ``surface`` (see ``pipelines.probes``).
+    """A probe of a kind in ``choices`` below (``pipelines.probes``).
 
-    ``pressure`` at a point, ``height`` of water at a gauge, surge ``front``, or ``surface``
+    ``pressure`` at a point, ``height`` of water at a gauge, surge ``front`` (the half-fraction
+    line) and its ``front_tip`` (the foremost wet point on the floor), ``runup`` (the highest wet
+    point on the ``[beach]`` above the still-water level), or ``surface``
     pressure of the solid particles nearest a point on a body/obstacle surface. The two pressure
     kinds can average over a sensor face (``sensor_diameter_m``) and add a moving-average column
     (``sensor_window_s``).
@@ -52,7 +55,8 @@ class Probe:
     name: str = ""
     kind: str = field(
         default="pressure",
-        metadata=meta("probe kind", choices=("pressure", "height", "front", "surface")),
+        metadata=meta("probe kind", choices=("pressure", "height", "front", "front_tip",
+                                               "runup", "surface")),
     )
     position_m: tuple[float, ...] = ()
     sensor_diameter_m: float = field(default=0.0, metadata=meta(
@@ -110,6 +114,7 @@ class Scenario:
     fem: FemCheckConfig | None = None
     impact: ImpactConfig | None = None  # FEM checks of struck structures (pipelines.impacts)
     porous_zone: list[PorousZoneConfig] = ()  # type: ignore[assignment]  # pipelines.porous_tables
+    beach: BeachConfig | None = None  # a plane beach of solid particles (pipelines.beach)
 
     def validate(self, source: str) -> None:
         """Geometry checks that need the whole scenario; errors name file, key and expectation."""
@@ -162,6 +167,14 @@ class Scenario:
         validate_porous_zones(self, source)
         if not self.fluid:
             raise ScenarioError(f"{source}: expected at least one [[fluid]] block")
+        if self.beach is not None:
+            if d != 2:
+                raise ScenarioError(f"{source}: key 'beach': expected a 2-D scenario "
+                                    f"(dimension = 2), got dimension = {d}")
+            if not tank.lower_m[0] < self.beach.toe_x_m < tank.upper_m[0]:
+                raise ScenarioError(f"{source}: key 'beach.toe_x_m': {self.beach.toe_x_m} m "
+                                    f"expected inside the tank x range {tank.lower_m[0]}.."
+                                    f"{tank.upper_m[0]} m")
         names = set()
         for i, pr in enumerate(self.probe):
             if not pr.name:
@@ -169,7 +182,11 @@ class Scenario:
             if pr.name in names or pr.name == "time_s":
                 raise ScenarioError(f"{source}: key 'probe[{i}].name': '{pr.name}' is used twice")
             names.add(pr.name)
-            want = {"pressure": d, "surface": d, "height": d - 1, "front": 0}[pr.kind]
+            want = {"pressure": d, "surface": d, "height": d - 1, "front": 0,
+                    "front_tip": 0, "runup": 0}[pr.kind]
+            if pr.kind == "runup" and self.beach is None:
+                raise ScenarioError(f"{source}: key 'probe[{i}].kind': a runup probe reads the "
+                                    "highest wet point on a slope; expected a [beach] table")
             if len(pr.position_m) != want:
                 raise ScenarioError(
                     f"{source}: key 'probe[{i}].position_m': a {pr.kind} probe expects {want}"
@@ -225,6 +242,8 @@ def _apply_dam_break(data: dict[str, Any], source: str) -> dict[str, Any]:
     probes = list(out.get("probe", []))
     if not any(p.get("kind") == "front" for p in probes):
         probes.append({"name": "front", "kind": "front"})
+    if not any(p.get("kind") == "front_tip" for p in probes):
+        probes.append({"name": "front_tip", "kind": "front_tip"})
     out["probe"] = probes
     return out
 

@@ -360,3 +360,52 @@ def porous_drag_velocity(
     c = 1.0 + a * dt
     s = 2.0 / (c + math.sqrt(c * c + 4.0 * b * dt * speed))
     return vx * s, vy * s, vz * s
+
+
+#: ``SphParameters.wall_correction``: the velocity correction with the solids adopts the whole
+#: relative velocity ("full"), its normal part ("normal"), or the normal part of an approach
+#: only ("approach"); the codes are what the kernels take (``correction_pair_velocity``)
+WALL_CORRECTION = {"full": 0, "normal": 1, "approach": 2}
+
+
+def correction_pair_velocity(
+    w: float, ux: float, uy: float, uz: float, rx: float, ry: float, rz: float, r: float,
+    mode: int,
+) -> tuple[float, float, float]:
+    """Velocity change of a fluid particle from one solid particle in the velocity correction.
+
+    With u = v_s - v'_f (solid minus predicted fluid velocity) and e = r_fs / |r_fs| (from the
+    solid particle to the fluid particle), weight w = alpha(r) V_s W_fs:
+
+    - mode 0, full: w u, the fluid adopts the solid's velocity (Sakaguchi & Nishiura's method,
+      DESIGN.md section 4): near a wall it also takes the tangential velocity away, a friction
+      confined to fluid within one spacing of the solid particles, i.e. to a band that shrinks
+      with dx;
+    - mode 1, normal: w (u . e) e, the normal part only (a free-slip correction; the tangential
+      stress of a wall is then the viscous term's, no-slip through ``wall_no_slip``);
+    - mode 2, approach: w max(u . e, 0) e, the normal part of an approach only (u . e > 0 is
+      the fluid moving into the solid particle): only what would penetrate is corrected.
+
+    The solid side applies minus the same change times the fluid mass (momentum balances).
+
+    Args:
+        w: pair weight alpha V_s W_fs [-] (the cap of the summed weight is applied outside).
+        ux, uy, uz: u = v_s - v'_f [m/s].
+        rx, ry, rz: r_fs = x_f - x_s [m]; r: |r_fs| > 0 [m].
+        mode: 0, 1 or 2 (``WALL_CORRECTION``).
+
+    Returns:
+        (dvx, dvy, dvz) [m/s] before the cap factor.
+
+    References:
+        Nishiura, Sakaguchi & Aikawa (2017), doi:10.3390/ma10060615 (the velocity correction).
+    """
+    if mode == 0:
+        return w * ux, w * uy, w * uz
+    if r <= 0.0:
+        return 0.0, 0.0, 0.0  # on top of the solid particle: no normal to project on
+    un = (ux * rx + uy * ry + uz * rz) / r  # > 0: the fluid approaches the solid particle
+    if mode == 2 and un < 0.0:
+        return 0.0, 0.0, 0.0
+    c = w * un / r
+    return c * rx, c * ry, c * rz

@@ -96,6 +96,12 @@ class SphParameters:
         wall_no_slip: if True, the viscous term sees each solid particle moving at 2 v_s - v~_s,
             v~_s the fluid velocity smoothed onto it (Adami et al. 2012, eq. 22-23), so the wall
             is no-slip at its surface; if False, at v_s (the wall slips over about h).
+        wall_correction: what the velocity correction with the solids adopts of v_s - v'_f:
+            "full" (the source method, the default), "normal" (the normal part: a free-slip
+            correction) or "approach" (the normal part of an approach only), see
+            ``fluid_math.correction_pair_velocity``. "full" also takes the tangential velocity
+            from fluid within one spacing of a wall, which holds a thin tongue back on a dry floor
+            (tests/validation/dam_break_2d).
         domain_lower, domain_upper: (3,) bounds of the cell grid [m]; periodic axes repeat exactly.
         periodic: (3,) periodic flag per axis.
         mirror_planes: symmetry planes ((axis, side, position [m]), ...), side -1 bounding the
@@ -121,6 +127,7 @@ class SphParameters:
     shifting_coefficient: float = 4.0
     artificial_viscosity: float = 0.0
     wall_no_slip: bool = True
+    wall_correction: str = "full"
     domain_lower: tuple[float, float, float] = (0.0, 0.0, 0.0)
     domain_upper: tuple[float, float, float] = (1.0, 1.0, 0.0)
     periodic: tuple[bool, bool, bool] = (False, False, False)
@@ -153,6 +160,9 @@ class SphParameters:
              f"sph.density_diffusion: expected one of {', '.join(DENSITY_DIFFUSION)}, "
              f"got {self.density_diffusion!r}"),
             (self.shifting_coefficient > 0, "sph.shifting_coefficient: expected > 0"),
+            (self.wall_correction in fluid_math.WALL_CORRECTION,
+             f"sph.wall_correction: expected one of {', '.join(fluid_math.WALL_CORRECTION)}, "
+             f"got {self.wall_correction!r}"),
         ]
         for ok, msg in checks:
             if not ok:
@@ -585,7 +595,7 @@ class FluidSystem:
         self.kernels.apply_velocity_correction(
             f.position, f.velocity, f.tag, s.position, s.velocity, s.volume,
             self.solid_cells.cell_start, *self.grid_args, p.h, self.norm, p.spacing,
-            self.correction_share,
+            self.correction_share, fluid_math.WALL_CORRECTION[p.wall_correction],
         )
         if self._links is not None:
             self._links[0].copy_rows(f.velocity)
@@ -616,7 +626,7 @@ class FluidSystem:
             s.position, s.velocity, s.volume, s.tag, self._min_force_tag, f.position, v_pred,
             f.mass, self.correction_share,
             self.fluid_cells.cell_start, *self.grid_args, p.h, self.norm, p.spacing, dt,
-            self.solid_force,
+            self.solid_force, fluid_math.WALL_CORRECTION[p.wall_correction],
         )
 
     def step(self, dt_max: float | None = None) -> float:

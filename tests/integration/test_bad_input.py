@@ -196,6 +196,14 @@ MORE_CASES = [
      "key 'structure.mound': the mound from x = 8.45 m to 13.55 m"),
     ("breakwater-mound-safe", 'structure.motion="sliding"',
      "key 'structure.motion': expected one of fixed, free"),
+    ("hydrostatic-2d", 'probe.0.kind="runup"',
+     "key 'probe[0].kind': a runup probe reads the highest wet point on a slope; expected a "
+     "[beach] table"),
+    ("solitary-runup-2d", "tsunami.height_m=0.2",
+     "key 'tsunami.height_m': H = 0.2 m is above 0.6 x the depth h = 0.298 m"),
+    ("solitary-runup-2d", "beach.toe_x_m=9.0",
+     "key 'beach.toe_x_m': 9.0 m expected inside the tank x range"),
+    ("solitary-runup-2d", "beach.slope=0", "key 'beach.slope': expected a value > 0"),
 ]
 
 

@@ -1,0 +1,57 @@
+"""SPHERIC Test 2 at dx = 0.04, 0.03, 0.02 m: do the filtered impact pressures converge?
+
+Hours of CPU (README.md): ``make validate`` only. Each resolution runs
+``spheric2_box_force.toml`` (spheric-2 with the box as a fixed body, for the force on it) to
+t = 2.05 s at 2 threads; ``study.py`` reduces the runs, the plot goes to
+runs/validation/spheric2_convergence.png.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipelines.runner import Runner
+from pipelines.scenario import load_scenario
+
+HERE = Path(__file__).parent
+_spec = importlib.util.spec_from_file_location("spheric2_study", HERE / "study.py")
+study = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(study)
+PRESSURES, metrics, plot = study.PRESSURES, study.metrics, study.plot
+SPACINGS_M = (0.04, 0.03, 0.02)
+T_END_S = 2.05
+
+
+@pytest.mark.slow
+def test_filtered_peaks_converge(tmp_path, record_validation):
+    """The filtered P1..P4 peaks differ less between 0.03 and 0.02 m than between 0.04 and 0.03.
+
+    That is what converging means for a sequence of three (README.md, Tolerance): the change
+    with refinement shrinks. A peak that grows with resolution (a spike resolved ever finer)
+    fails it.
+    """
+    runs = {}
+    for dx in SPACINGS_M:
+        scn = load_scenario(str(HERE / "spheric2_box_force.toml"),
+                            [f"sph.particle_spacing_m={dx}", f"time.t_end_s={T_END_S}"])
+        out = tmp_path / f"dx{dx:g}"
+        assert Runner(scn, out, quiet=True, snapshots=False, pictures=False).run().status \
+            == "completed"
+        runs[f"dx = {dx:g} m"] = out
+    rows = [metrics(d) for d in runs.values()]
+    report = Path("runs/validation")
+    report.mkdir(parents=True, exist_ok=True)
+    plot(runs, report / "spheric2_convergence.png")
+    for name in PRESSURES:
+        key = f"{name}_filtered_peak_pa"
+        coarse, mid, fine = (r[key] for r in rows)
+        print(f"{name} filtered peak: {coarse:.4g} / {mid:.4g} / {fine:.4g} Pa")
+        change = abs(fine - mid) / abs(mid - coarse)
+        record_validation("spheric2_convergence",
+                          f"{name} filtered peak |0.02-0.03| / |0.03-0.04|", change, 0.0, 1.0,
+                          error="value")
+        assert np.isfinite(change) and change < 1.0
