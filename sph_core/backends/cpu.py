@@ -32,6 +32,7 @@ morris_viscous_factor = _jit_inline(fluid_math.morris_viscous_factor)
 delta_sph_factor = _jit_inline(fluid_math.delta_sph_factor)
 monaghan_viscous_factor = _jit_inline(fluid_math.monaghan_viscous_factor)
 solid_contact_weight = _jit_inline(fluid_math.solid_contact_weight)
+correction_pair_velocity = _jit_inline(fluid_math.correction_pair_velocity)
 hydrostatic_density = compile_composite(fluid_math.hydrostatic_density, _jit_inline,
                                         {"tait_density": tait_density})
 fourtakas_diffusion_factor = compile_composite(fluid_math.fourtakas_diffusion_factor, _jit_inline,
@@ -438,7 +439,7 @@ def kick_velocity(vel, acc, dt):
 @njit(parallel=True, cache=True)
 def apply_velocity_correction(
     f_pos, f_vel, f_tag, s_pos, s_vel, s_volume, s_cell_start,
-    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, share,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, share, mode,
 ):
     """Velocity-correction interaction of fluid with solid particles (Sakaguchi & Nishiura).
 
@@ -453,6 +454,7 @@ def apply_velocity_correction(
         s_pos, s_vel, s_volume: solid positions (3, ns) [m], velocities (3, ns) [m/s], volumes [m^3].
         spacing: particle spacing [m] (scale of alpha).
         share: (nf,) output, the factor applied to every pair weight of fluid particle f.
+        mode: which part of v_s - v'_f is adopted (``fluid_math.correction_pair_velocity``).
     """
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
@@ -496,9 +498,12 @@ def apply_velocity_correction(
                             continue
                         w = alpha * s_volume[s] * kernel_w(r, h, norm)
                         wsum += w
-                        dvx += w * (s_vel[0, s] - f_vel[0, a])
-                        dvy += w * (s_vel[1, s] - f_vel[1, a])
-                        dvz += w * (s_vel[2, s] - f_vel[2, a])
+                        ex, ey, ez = correction_pair_velocity(
+                            w, s_vel[0, s] - f_vel[0, a], s_vel[1, s] - f_vel[1, a],
+                            s_vel[2, s] - f_vel[2, a], rx, ry, rz, r, mode)
+                        dvx += ex
+                        dvy += ey
+                        dvz += ez
         scale = 1.0
         if wsum > 1.0:
             scale = 1.0 / wsum
@@ -857,7 +862,7 @@ def compute_solid_forces(
 @njit(parallel=True, cache=True)
 def add_solid_correction_forces(
     s_pos, s_vel, s_volume, s_tag, min_tag, f_pos, f_vel_pred, f_mass, f_share, f_cell_start,
-    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, dt, force,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, dt, force, mode,
 ):
     """Add the reaction of the velocity correction to the force on every solid particle.
 
@@ -869,6 +874,7 @@ def add_solid_correction_forces(
         f_vel_pred: (3, nf) fluid velocities v' before the correction [m/s].
         f_share: (nf,) the cap factor each fluid particle applied (``apply_velocity_correction``).
         dt: the step [s]. force: (3, ns) accumulated [N].
+        mode: as in ``apply_velocity_correction`` (the same pair change, opposite sign).
     """
     nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
     support2 = 4.0 * h * h
@@ -911,9 +917,13 @@ def add_solid_correction_forces(
                             continue
                         w = f_share[f] * (alpha * s_volume[s] * kernel_w(r, h, norm))
                         m_f = f_mass[f]
-                        fx -= m_f * w * (s_vel[0, s] - f_vel_pred[0, f]) / dt
-                        fy -= m_f * w * (s_vel[1, s] - f_vel_pred[1, f]) / dt
-                        fz -= m_f * w * (s_vel[2, s] - f_vel_pred[2, f]) / dt
+                        jx, jy, jz = correction_pair_velocity(
+                            m_f * w, s_vel[0, s] - f_vel_pred[0, f],
+                            s_vel[1, s] - f_vel_pred[1, f], s_vel[2, s] - f_vel_pred[2, f],
+                            rx, ry, rz, r, mode)
+                        fx -= jx / dt
+                        fy -= jy / dt
+                        fz -= jz / dt
         force[0, s] += fx
         force[1, s] += fy
         force[2, s] += fz

@@ -60,6 +60,7 @@ morris_viscous_factor = _device(fluid_math.morris_viscous_factor)
 delta_sph_factor = _device(fluid_math.delta_sph_factor)
 monaghan_viscous_factor = _device(fluid_math.monaghan_viscous_factor)
 solid_contact_weight = _device(fluid_math.solid_contact_weight)
+correction_pair_velocity = _device(fluid_math.correction_pair_velocity)
 hydrostatic_density = compile_composite(fluid_math.hydrostatic_density, _device,
                                         {"tait_density": tait_density})
 fourtakas_diffusion_factor = compile_composite(fluid_math.fourtakas_diffusion_factor, _device,
@@ -677,7 +678,7 @@ def kick_velocity(vel, acc, dt) -> None:
 @cuda.jit
 def _velocity_correction_kernel(
     f_pos, f_vel, f_tag, s_pos, s_vel, s_volume, s_cell_start,
-    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, share,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, share, mode,
 ):
     a = cuda.grid(1)
     if a >= f_pos.shape[1]:
@@ -720,9 +721,12 @@ def _velocity_correction_kernel(
                         continue
                     w = alpha * s_volume[s] * kernel_w(r, h, norm)
                     wsum += w
-                    dvx += w * (s_vel[0, s] - f_vel[0, a])
-                    dvy += w * (s_vel[1, s] - f_vel[1, a])
-                    dvz += w * (s_vel[2, s] - f_vel[2, a])
+                    ex, ey, ez = correction_pair_velocity(
+                        w, s_vel[0, s] - f_vel[0, a], s_vel[1, s] - f_vel[1, a],
+                        s_vel[2, s] - f_vel[2, a], rx, ry, rz, r, mode)
+                    dvx += ex
+                    dvy += ey
+                    dvz += ez
     scale = 1.0
     if wsum > 1.0:
         scale = 1.0 / wsum
@@ -734,7 +738,7 @@ def _velocity_correction_kernel(
 
 def apply_velocity_correction(
     f_pos, f_vel, f_tag, s_pos, s_vel, s_volume, s_cell_start,
-    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, share,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, share, mode,
 ) -> None:
     """Velocity-correction interaction of fluid with solid particles (Sakaguchi & Nishiura).
 
@@ -746,6 +750,7 @@ def apply_velocity_correction(
         s_pos, s_vel, s_volume: solid positions (3, ns) [m], velocities (3, ns) [m/s], volumes [m^3].
         spacing: particle spacing [m] (scale of alpha).
         share: (nf,) output, the factor applied to every pair weight of fluid particle f.
+        mode: which part of v_s - v'_f is adopted (``fluid_math.correction_pair_velocity``).
     """
     n = f_pos.shape[1]
     if n == 0:
@@ -754,6 +759,7 @@ def apply_velocity_correction(
     _velocity_correction_kernel[_blocks(n), THREADS_PER_BLOCK](
         f_pos, f_vel, f_tag, s_pos, s_vel, s_volume, s_cell_start,
         grid_lo, grid_inv_cell, grid_n, periodic, box_len, r(h), r(norm), r(spacing), share,
+        int(mode),
     )
 
 
@@ -1144,7 +1150,7 @@ def compute_solid_forces(
 @cuda.jit
 def _correction_forces_kernel(
     s_pos, s_vel, s_volume, s_tag, min_tag, f_pos, f_vel_pred, f_mass, f_share, f_cell_start,
-    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, dt, force,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, dt, force, mode,
 ):
     s = cuda.grid(1)
     if s >= s_pos.shape[1] or s_tag[s] < min_tag:
@@ -1184,9 +1190,13 @@ def _correction_forces_kernel(
                         continue
                     w = f_share[f] * (alpha * s_volume[s] * kernel_w(r, h, norm))
                     m_f = f_mass[f]
-                    fx -= m_f * w * (s_vel[0, s] - f_vel_pred[0, f]) / dt
-                    fy -= m_f * w * (s_vel[1, s] - f_vel_pred[1, f]) / dt
-                    fz -= m_f * w * (s_vel[2, s] - f_vel_pred[2, f]) / dt
+                    jx, jy, jz = correction_pair_velocity(
+                        m_f * w, s_vel[0, s] - f_vel_pred[0, f],
+                        s_vel[1, s] - f_vel_pred[1, f], s_vel[2, s] - f_vel_pred[2, f],
+                        rx, ry, rz, r, mode)
+                    fx -= jx / dt
+                    fy -= jy / dt
+                    fz -= jz / dt
     force[0, s] += fx
     force[1, s] += fy
     force[2, s] += fz
@@ -1194,7 +1204,7 @@ def _correction_forces_kernel(
 
 def add_solid_correction_forces(
     s_pos, s_vel, s_volume, s_tag, min_tag, f_pos, f_vel_pred, f_mass, f_share, f_cell_start,
-    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, dt, force,
+    grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, dt, force, mode,
 ) -> None:
     """Add the reaction of the velocity correction to the force on every solid particle.
 
@@ -1203,6 +1213,7 @@ def add_solid_correction_forces(
         f_vel_pred: (3, nf) fluid velocities v' before the correction [m/s].
         f_share: (nf,) the cap factor each fluid particle applied (``apply_velocity_correction``).
         dt: the step [s]. force: (3, ns) accumulated [N].
+        mode: as in ``apply_velocity_correction`` (the same pair change, opposite sign).
     """
     n = s_pos.shape[1]
     if n == 0:
@@ -1212,7 +1223,7 @@ def add_solid_correction_forces(
         s_pos, s_vel, s_volume, s_tag, int(min_tag), f_pos, f_vel_pred, f_mass, f_share,
         f_cell_start,
         grid_lo, grid_inv_cell, grid_n, periodic, box_len, r(h), r(norm), r(spacing), r(dt),
-        force,
+        force, int(mode),
     )
 
 
