@@ -69,7 +69,7 @@ def module_level_imports(path: Path) -> set[str]:
 
 
 def test_cpu_path_does_not_import_numba_cuda():
-    """Only ``cuda.py`` modules may import numba.cuda at module level (the CPU path never loads it)."""
+    """Only ``cuda.py`` modules import numba.cuda at module level (the CPU path never loads it)."""
     for package in PACKAGES:
         for path in (ROOT / package).rglob("*.py"):
             if path.name == "cuda.py":
