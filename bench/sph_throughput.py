@@ -1,7 +1,7 @@
 """SPH throughput: particle-steps per second (PSPS) of the whole step, at 1 and 2 threads.
 
 Usage: python bench/sph_throughput.py [--spacing 0.02] [--steps 200] [--memory-particles 1e6]
-       [--terms]
+       [--terms] [--compare REV [--rounds 2]]
 
 Case: SPHERIC Test 2 (spheric-2) at the given spacing, started from the initial state (the first
 steps are representative: the column collapses under gravity). Prints particle and neighbour counts,
@@ -9,6 +9,13 @@ kernel passes per step, PSPS and the time split (neighbour search / interactions
 With --terms it also runs the step with the optional terms of issue 16 - the hydrostatic-consistent
 density diffusion (in the continuity pass) and particle shifting (one more pass) - and prints
 their share of the step.
+With --compare REV it times this tree against commit REV side by side instead: a ``git worktree``
+of REV under /tmp, the same case run in separate interpreters alternately (old, new, old, new, ...)
+at 1 and 2 threads by one small driver that uses only API present in both trees (PYTHONPATH set
+to each tree, one numba cache directory per tree); it prints PSPS of the stepping alone (compile
+excluded), the neighbour count, the old/new ratio at each thread count, this tree's 2/1-thread
+scaling and the load average (the alternation is what makes the ratio trustworthy on a shared
+machine).
 With --memory-particles it also measures peak resident memory per particle of dam-break-3d at about
 that many particles, in a separate process.
 """
@@ -17,10 +24,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
+import statistics
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -100,6 +110,104 @@ print(json.dumps({"particles": n, "spacing_m": dx, "peak_kib": peak, "base_kib":
 """
 
 
+#: driver of --compare: runs in either tree (PYTHONPATH), prints one JSON line. Uses only
+#: load_scenario, build_case, FluidSystem.step, the families' counts and cpu.count_neighbours.
+COMPARE_DRIVER = r"""
+import hashlib, json, sys, time
+import numba
+import numpy as np
+spacing, steps, threads = float(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
+numba.set_num_threads(threads)
+from pipelines.case import build_case
+from pipelines.scenario import load_scenario
+from sph_core.backends import cpu
+system = build_case(load_scenario("spheric-2", [f"sph.particle_spacing_m={spacing}"])).system()
+for _ in range(3):  # compile (or load the cache) and warm up
+    system.step()
+t0, c0 = time.perf_counter(), time.process_time()
+for _ in range(steps):
+    system.step()
+wall, cpu_s = time.perf_counter() - t0, time.process_time() - c0
+system.sort()
+counts = np.zeros(system.fluid.count, dtype=np.int64)
+cpu.count_neighbours(system.fluid.position, system.fluid_cells.cell_start, system.solids.position,
+                     system.solid_cells.cell_start, *system.grid.args(), system.params.h, counts)
+f = system.fluid
+order = np.argsort(f.ids)
+digest = hashlib.sha256()
+for arr in (f.position[:, order], f.velocity[:, order], f.density[order]):
+    digest.update(np.ascontiguousarray(arr).tobytes())
+n = f.count + system.solids.count
+print(json.dumps({"particles": n, "fluid": f.count, "steps": steps, "threads": threads,
+                  "wall_s": wall, "cpu_s": cpu_s, "psps": n * steps / wall, "time_s": system.time,
+                  "neighbours": float(counts.mean()), "state_sha256": digest.hexdigest()[:16]}))
+"""
+
+
+def compare(rev: str, spacing: float, steps: int, rounds: int) -> None:
+    """Time this tree against commit ``rev`` in alternating subprocesses (see the module doc)."""
+    new_tree = Path(__file__).resolve().parents[1]
+    sha = subprocess.run(["git", "-C", str(new_tree), "rev-parse", "--short", rev],
+                         capture_output=True, text=True, check=True).stdout.strip()
+    work = Path(os.environ.get("SPH_COMPARE_DIR", f"/tmp/sph-compare-{os.getuid()}"))
+    old_tree = work / f"tree-{sha}"
+    if not (old_tree / "sph_core").is_dir():
+        work.mkdir(parents=True, exist_ok=True)
+        subprocess.run(["git", "-C", str(new_tree), "worktree", "add", "--detach", str(old_tree),
+                        sha], check=True, capture_output=True)
+    trees = {"old": old_tree, "new": new_tree}
+    samples: dict[tuple[str, int], list[dict]] = {}
+
+    def run(label: str, threads: int) -> dict:
+        env = dict(os.environ, PYTHONPATH=str(trees[label]), NUMBA_NUM_THREADS=str(threads),
+                   NUMBA_CACHE_DIR=str(work / f"numba-{label}-{sha if label == 'old' else 'new'}"))
+        out = subprocess.run([sys.executable, "-c", COMPARE_DRIVER, str(spacing), str(steps),
+                              str(threads)], capture_output=True, text=True, env=env,
+                             cwd=str(trees[label]))
+        if out.returncode != 0:
+            sys.exit(f"--compare: the {label} tree failed:\n{out.stderr[-2000:]}")
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        r["load"] = os.getloadavg()[0]
+        return r
+
+    print(f"--compare {rev} ({sha}, {old_tree}) against this tree ({new_tree}); spheric-2 "
+          f"dx = {spacing} m, {steps} steps per run, {rounds} rounds, load average at start "
+          f"{os.getloadavg()[0]:.2f}")
+    for label in ("old", "new"):  # compile both trees once (their caches), not timed
+        run(label, 1)
+    for rnd in range(rounds):
+        for threads in (1, 2):
+            for label in ("old", "new"):
+                r = run(label, threads)
+                samples.setdefault((label, threads), []).append(r)
+                print(f"  round {rnd + 1} {label:>3} threads={threads}: PSPS {r['psps']:.3e} "
+                      f"({r['wall_s']:.2f} s wall, {r['cpu_s']:.2f} s CPU, load {r['load']:.2f}, "
+                      f"state {r['state_sha256']})", flush=True)
+    best = {k: max(s["psps"] for s in v) for k, v in samples.items()}
+    median = {k: statistics.median(s["psps"] for s in v) for k, v in samples.items()}
+    r0 = samples[("new", 1)][0]
+    print(f"spheric-2 dx={spacing} m: {r0['particles']} particles ({r0['fluid']} fluid), "
+          f"neighbours/fluid particle: old {samples[('old', 1)][0]['neighbours']:.1f}, "
+          f"new {r0['neighbours']:.1f}")
+    print("| tree | threads | PSPS (best) | PSPS (median) |")
+    print("|---|---|---|---|")
+    for label in ("old", "new"):
+        for threads in (1, 2):
+            print(f"| {label} | {threads} | {best[(label, threads)]:.3e} | "
+                  f"{median[(label, threads)]:.3e} |")
+    for threads in (1, 2):
+        print(f"new/old at {threads} thread(s): {best[('new', threads)] / best[('old', threads)]:.2f}x "
+              f"(best), {median[('new', threads)] / median[('old', threads)]:.2f}x (median)")
+    cpu1 = {k: min(s["cpu_s"] for s in samples[(k, 1)]) for k in ("old", "new")}
+    print(f"new/old at 1 thread by CPU time of the stepping (less sensitive to the load of other "
+          f"processes): {cpu1['old'] / cpu1['new']:.2f}x")
+    print(f"2/1-thread scaling: new {best[('new', 2)] / best[('new', 1)]:.2f}x, "
+          f"old {best[('old', 2)] / best[('old', 1)]:.2f}x (best)")
+    same = {s["state_sha256"] for k, v in samples.items() if k[0] == "new" for s in v}
+    print(f"new tree state after the run identical for 1 and 2 threads: {len(same) == 1}; "
+          f"load average at the end {os.getloadavg()[0]:.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--spacing", type=float, default=0.02)
@@ -109,7 +217,13 @@ def main() -> None:
                     help="also time the step with density diffusion and particle shifting")
     ap.add_argument("--terms-threads", type=int, default=2,
                     help="threads of the --terms runs (1 on a shared machine: less noise)")
+    ap.add_argument("--compare", metavar="REV", default="",
+                    help="time this tree against commit REV in alternating subprocesses")
+    ap.add_argument("--rounds", type=int, default=2, help="alternation rounds of --compare")
     args = ap.parse_args()
+    if args.compare:
+        compare(args.compare, args.spacing, args.steps, args.rounds)
+        return
     print(f"machine: {platform.processor() or platform.machine()}, "
           f"{numba.config.NUMBA_NUM_THREADS} threads available, numba {numba.__version__}")
     results = []

@@ -101,6 +101,92 @@ def min_image(d, length, periodic):
     return d
 
 
+# ---- pruning of the neighbour walk (issue 15) --------------------------------------------------
+#
+# Every pair pass walks the (2 S + 1)^dim cells around a particle's cell as rows of cells along y
+# and z, each row one contiguous x-run of particles. The walk skips what the support cannot reach
+# from the particle's position in its cell: a row whose nearest point is 2h or more away, and the
+# cells at either end of a row's x-run beyond the support's chord there (in 3-D about 84 of the
+# 125 cells remain, the candidates per neighbour fall from 3.7 to 2.5). The periodic minimum image
+# is one offset per run instead of a test per pair. The kept neighbours come in the same order as
+# in the full walk, so every sum is the same to the bit.
+
+#: relative slack of the pruning, in cells: a cell is kept when it lies within the support plus
+#: this much (cells are assigned by floor((x - lo) / cell) in floating point)
+PRUNE_SLACK = 1.0e-6
+
+
+@_jit_inline
+def axis_gap(x, lo, cell, c, d):
+    """Distance [m] from coordinate x (in cell c) to the cell c + d along one axis, unwrapped.
+
+    0 for d = 0; cell k spans [lo + k cell, lo + (k + 1) cell). The edge cells of a bounded axis
+    also hold the particles beyond the grid (``cell_coord`` clamps), which reach only outwards,
+    so the gap is still a lower bound of the distance to every particle of the cell.
+    """
+    if d < 0:
+        g = x - (lo + (c + d + 1) * cell) - PRUNE_SLACK * cell
+    elif d > 0:
+        g = (lo + (c + d) * cell) - x - PRUNE_SLACK * cell
+    else:
+        return 0.0
+    return g if g > 0.0 else 0.0
+
+
+@_jit_inline
+def axis_row(x, c, d, n, periodic, lo, cell, length):
+    """Row of cells at offset d along y or z: (index, squared gap [m^2], image offset [m]).
+
+    The index is -1 outside a bounded grid; the image offset (-L past the upper seam of a periodic
+    axis, +L past the lower one, else 0) is added to x_a - x_b of every pair in the row.
+    """
+    k = neighbour_cell(c, d, n, periodic)
+    g = axis_gap(x, lo, cell, c, d)
+    shift = 0.0
+    if periodic:
+        if c + d >= n:
+            shift = -length
+        elif c + d < 0:
+            shift = length
+    return k, g * g, shift
+
+
+@_jit_inline
+def x_gaps2(x, cx, lo, cell):
+    """Squared gaps [m^2] from x to the cells cx - 2, cx - 1, cx + 1, cx + 2 along x (``axis_gap``),
+    once per particle: each row's x-run is then trimmed without a square root."""
+    gm2 = axis_gap(x, lo, cell, cx, -2)
+    gm1 = axis_gap(x, lo, cell, cx, -1)
+    gp1 = axis_gap(x, lo, cell, cx, 1)
+    gp2 = axis_gap(x, lo, cell, cx, 2)
+    return gm2 * gm2, gm1 * gm1, gp1 * gp1, gp2 * gp2
+
+
+@_jit_inline
+def x_reach_runs(cx, nx, periodic, length, room2, gm2, gm1, gp1, gp2):
+    """The x-run of one row trimmed to the support's chord: (x0, x1, x2, x3, offset).
+
+    Cells [x0, x1) and (across a periodic seam) [x2, x3) whose squared gap along x (``x_gaps2``)
+    is below ``room2`` = (2h)^2 minus the row's squared gap in y and z; ``offset`` is the image
+    offset of the second run (0 if empty).
+    """
+    dlo = -2 if gm2 < room2 else (-1 if gm1 < room2 else 0)
+    dhi = 2 if gp2 < room2 else (1 if gp1 < room2 else 0)
+    c0 = cx + dlo
+    c1 = cx + dhi + 1
+    if not periodic:
+        return max(c0, 0), min(c1, nx), 0, 0, 0.0
+    if c0 < 0:
+        return 0, c1, nx + c0, nx, length
+    if c1 > nx:
+        return c0, nx, 0, c1 - nx, -length
+    return c0, c1, 0, 0, 0.0
+
+
+if SUPPORT_CELLS != 2:  # x_gaps2 / x_reach_runs spell out the offsets -2 .. 2
+    raise ImportError("sph_core.backends.cpu: the pruned walk expects SUPPORT_CELLS = 2")
+
+
 # The cell sort and the gathers are the particle-grid primitives of ``particles.cpu`` (shared with
 # the DEM stage; positions by column, cells x fastest as ``cell_coord`` here).
 compute_cell_ids = grid.compute_cell_ids
@@ -256,6 +342,9 @@ def compute_acceleration(
     # loop-invariant grid flags as locals, so the candidate loop does not reload them
     per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
     len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
+    lo_x, lo_y, lo_z = grid_lo[0], grid_lo[1], grid_lo[2]
+    cell_x, cell_y, cell_z = (1.0 / grid_inv_cell[0], 1.0 / grid_inv_cell[1],
+                              1.0 / grid_inv_cell[2])
     for a in prange(f_pos.shape[1]):
         if f_tag[a] != 0:
             continue  # a mirror ghost: sph_core.mirror copies its state from its partner
@@ -266,61 +355,65 @@ def compute_acceleration(
         cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
         cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
         cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+        gm2, gm1, gp1, gp2 = x_gaps2(xa, cx, lo_x, cell_x)
         ax = 0.0
         ay = 0.0
         az = 0.0
         for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            kz = neighbour_cell(cz, dz, nz, per_z)
-            if kz < 0 or (nz == 1 and dz != 0):
+            kz, gz2, oz = axis_row(za, cz, dz, nz, per_z, lo_z, cell_z, len_z)
+            if kz < 0 or (nz == 1 and dz != 0) or gz2 >= support2:
                 continue
             for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                ky = neighbour_cell(cy, dy, ny, per_y)
-                if ky < 0:
+                ky, gy2, oy = axis_row(ya, cy, dy, ny, per_y, lo_y, cell_y, len_y)
+                if ky < 0 or gz2 + gy2 >= support2:
                     continue
                 row = (kz * ny + ky) * nx
-                x0, x1, x2, x3 = x_cell_runs(cx, nx, per_x)
+                x0, x1, x2, x3, ox2 = x_reach_runs(cx, nx, per_x, len_x, support2 - gz2 - gy2,
+                                                      gm2, gm1, gp1, gp2)
                 if x1 > x0:  # always true; keeps the loop bodies at one depth
                     p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
-                    for kk in range(p1 - p0 + q1 - q0):
-                        b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - f_pos[0, b], len_x, per_x)
-                        ry = min_image(ya - f_pos[1, b], len_y, per_y)
-                        rz = min_image(za - f_pos[2, b], len_z, per_z)
-                        r2 = rx * rx + ry * ry + rz * rz
-                        if r2 >= support2 or b == a:
-                            continue
-                        # grad_a W_ab = fw * r_ab; r_ab . grad_a W_ab = fw * r2
-                        fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
-                        vx = vxa - f_vel[0, b]
-                        vy = vya - f_vel[1, b]
-                        vz = vza - f_vel[2, b]
-                        dax, day, daz = pair_acceleration(
-                            p_a, rho_a, f_p[b], f_rho[b], f_mass[b], rx, ry, rz, r2,
-                            vx, vy, vz, vx, vy, vz, fw, h, mu, alpha_av, c0,
-                        )
-                        ax += dax
-                        ay += day
-                        az += daz
+                    for run in range(2):  # the x-run, then its part across a seam
+                        b0, b1, ox = (p0, p1, 0.0) if run == 0 else (q0, q1, ox2)
+                        for b in range(b0, b1):
+                            rx = (xa - f_pos[0, b]) + ox
+                            ry = (ya - f_pos[1, b]) + oy
+                            rz = (za - f_pos[2, b]) + oz
+                            r2 = rx * rx + ry * ry + rz * rz
+                            if r2 >= support2 or b == a:
+                                continue
+                            # grad_a W_ab = fw * r_ab; r_ab . grad_a W_ab = fw * r2
+                            fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
+                            vx = vxa - f_vel[0, b]
+                            vy = vya - f_vel[1, b]
+                            vz = vza - f_vel[2, b]
+                            dax, day, daz = pair_acceleration(
+                                p_a, rho_a, f_p[b], f_rho[b], f_mass[b], rx, ry, rz, r2,
+                                vx, vy, vz, vx, vy, vz, fw, h, mu, alpha_av, c0,
+                            )
+                            ax += dax
+                            ay += day
+                            az += daz
                     p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
-                    for kk in range(p1 - p0 + q1 - q0):
-                        s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - s_pos[0, s], len_x, per_x)
-                        ry = min_image(ya - s_pos[1, s], len_y, per_y)
-                        rz = min_image(za - s_pos[2, s], len_z, per_z)
-                        r2 = rx * rx + ry * ry + rz * rz
-                        if r2 >= support2:
-                            continue
-                        fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
-                        rho_s = s_rho[s]
-                        dax, day, daz = pair_acceleration(
-                            p_a, rho_a, s_p[s], rho_s, rho_s * s_volume[s], rx, ry, rz, r2,
-                            vxa - s_vel[0, s], vya - s_vel[1, s], vza - s_vel[2, s],
-                            vxa - s_vel_visc[0, s], vya - s_vel_visc[1, s],
-                            vza - s_vel_visc[2, s], fw, h, mu, alpha_av, c0,
-                        )
-                        ax += dax
-                        ay += day
-                        az += daz
+                    for run in range(2):  # the x-run, then its part across a seam
+                        b0, b1, ox = (p0, p1, 0.0) if run == 0 else (q0, q1, ox2)
+                        for s in range(b0, b1):
+                            rx = (xa - s_pos[0, s]) + ox
+                            ry = (ya - s_pos[1, s]) + oy
+                            rz = (za - s_pos[2, s]) + oz
+                            r2 = rx * rx + ry * ry + rz * rz
+                            if r2 >= support2:
+                                continue
+                            fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
+                            rho_s = s_rho[s]
+                            dax, day, daz = pair_acceleration(
+                                p_a, rho_a, s_p[s], rho_s, rho_s * s_volume[s], rx, ry, rz, r2,
+                                vxa - s_vel[0, s], vya - s_vel[1, s], vza - s_vel[2, s],
+                                vxa - s_vel_visc[0, s], vya - s_vel_visc[1, s],
+                                vza - s_vel_visc[2, s], fw, h, mu, alpha_av, c0,
+                            )
+                            ax += dax
+                            ay += day
+                            az += daz
         acc[0, a] = ax + gravity[0]
         acc[1, a] = ay + gravity[1]
         acc[2, a] = az + gravity[2]
@@ -363,6 +456,9 @@ def compute_density_rate(
     # loop-invariant grid flags as locals, so the candidate loop does not reload them
     per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
     len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
+    lo_x, lo_y, lo_z = grid_lo[0], grid_lo[1], grid_lo[2]
+    cell_x, cell_y, cell_z = (1.0 / grid_inv_cell[0], 1.0 / grid_inv_cell[1],
+                              1.0 / grid_inv_cell[2])
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
     for a in prange(f_pos.shape[1]):
         if f_tag[a] != 0:
@@ -373,57 +469,61 @@ def compute_density_rate(
         cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
         cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
         cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+        gm2, gm1, gp1, gp2 = x_gaps2(xa, cx, lo_x, cell_x)
         drho = 0.0
         for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            kz = neighbour_cell(cz, dz, nz, per_z)
-            if kz < 0 or (nz == 1 and dz != 0):
+            kz, gz2, oz = axis_row(za, cz, dz, nz, per_z, lo_z, cell_z, len_z)
+            if kz < 0 or (nz == 1 and dz != 0) or gz2 >= support2:
                 continue
             for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                ky = neighbour_cell(cy, dy, ny, per_y)
-                if ky < 0:
+                ky, gy2, oy = axis_row(ya, cy, dy, ny, per_y, lo_y, cell_y, len_y)
+                if ky < 0 or gz2 + gy2 >= support2:
                     continue
                 row = (kz * ny + ky) * nx
-                x0, x1, x2, x3 = x_cell_runs(cx, nx, per_x)
+                x0, x1, x2, x3, ox2 = x_reach_runs(cx, nx, per_x, len_x, support2 - gz2 - gy2,
+                                                      gm2, gm1, gp1, gp2)
                 if x1 > x0:  # always true; keeps the loop bodies at one depth
                     p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
-                    for kk in range(p1 - p0 + q1 - q0):
-                        b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - f_pos[0, b], len_x, per_x)
-                        ry = min_image(ya - f_pos[1, b], len_y, per_y)
-                        rz = min_image(za - f_pos[2, b], len_z, per_z)
-                        r2 = rx * rx + ry * ry + rz * rz
-                        if r2 >= support2 or b == a:
-                            continue
-                        fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
-                        m_b = f_mass[b]
-                        drho += m_b * fw * (
-                            (vxa - f_vel[0, b]) * rx + (vya - f_vel[1, b]) * ry
-                            + (vza - f_vel[2, b]) * rz
-                        )
-                        if delta_coeff != 0.0:
-                            if hydrostatic != 0:
-                                psi = fourtakas_diffusion_factor(
-                                    rho_a, f_rho[b], f_p[b], gx * rx + gy * ry + gz * rz, rho0,
-                                    b_tait, r2, h,
-                                )
-                            else:
-                                psi = delta_sph_factor(rho_a, f_rho[b], r2, h)
-                            drho += delta_coeff * (m_b / f_rho[b]) * psi * fw * r2
+                    for run in range(2):  # the x-run, then its part across a seam
+                        b0, b1, ox = (p0, p1, 0.0) if run == 0 else (q0, q1, ox2)
+                        for b in range(b0, b1):
+                            rx = (xa - f_pos[0, b]) + ox
+                            ry = (ya - f_pos[1, b]) + oy
+                            rz = (za - f_pos[2, b]) + oz
+                            r2 = rx * rx + ry * ry + rz * rz
+                            if r2 >= support2 or b == a:
+                                continue
+                            fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
+                            m_b = f_mass[b]
+                            drho += m_b * fw * (
+                                (vxa - f_vel[0, b]) * rx + (vya - f_vel[1, b]) * ry
+                                + (vza - f_vel[2, b]) * rz
+                            )
+                            if delta_coeff != 0.0:
+                                if hydrostatic != 0:
+                                    psi = fourtakas_diffusion_factor(
+                                        rho_a, f_rho[b], f_p[b], gx * rx + gy * ry + gz * rz, rho0,
+                                        b_tait, r2, h,
+                                    )
+                                else:
+                                    psi = delta_sph_factor(rho_a, f_rho[b], r2, h)
+                                drho += delta_coeff * (m_b / f_rho[b]) * psi * fw * r2
                     p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
-                    for kk in range(p1 - p0 + q1 - q0):
-                        s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - s_pos[0, s], len_x, per_x)
-                        ry = min_image(ya - s_pos[1, s], len_y, per_y)
-                        rz = min_image(za - s_pos[2, s], len_z, per_z)
-                        r2 = rx * rx + ry * ry + rz * rz
-                        if r2 >= support2:
-                            continue
-                        fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
-                        m_s = s_rho[s] * s_volume[s]
-                        drho += m_s * fw * (
-                            (vxa - s_vel[0, s]) * rx + (vya - s_vel[1, s]) * ry
-                            + (vza - s_vel[2, s]) * rz
-                        )
+                    for run in range(2):  # the x-run, then its part across a seam
+                        b0, b1, ox = (p0, p1, 0.0) if run == 0 else (q0, q1, ox2)
+                        for s in range(b0, b1):
+                            rx = (xa - s_pos[0, s]) + ox
+                            ry = (ya - s_pos[1, s]) + oy
+                            rz = (za - s_pos[2, s]) + oz
+                            r2 = rx * rx + ry * ry + rz * rz
+                            if r2 >= support2:
+                                continue
+                            fw = kernel_dw_dr_over_r(np.sqrt(r2), h, norm)
+                            m_s = s_rho[s] * s_volume[s]
+                            drho += m_s * fw * (
+                                (vxa - s_vel[0, s]) * rx + (vya - s_vel[1, s]) * ry
+                                + (vza - s_vel[2, s]) * rz
+                            )
         drho_dt[a] = drho
 
 
@@ -558,6 +658,9 @@ def compute_shifting(
     # loop-invariant grid flags as locals, so the candidate loop does not reload them
     per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
     len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
+    lo_x, lo_y, lo_z = grid_lo[0], grid_lo[1], grid_lo[2]
+    cell_x, cell_y, cell_z = (1.0 / grid_inv_cell[0], 1.0 / grid_inv_cell[1],
+                              1.0 / grid_inv_cell[2])
     for a in prange(f_pos.shape[1]):
         if f_tag[a] != 0:
             shift[0, a] = 0.0  # a mirror ghost: sph_core.mirror copies its state from its partner
@@ -568,6 +671,7 @@ def compute_shifting(
         cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
         cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
         cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+        gm2, gm1, gp1, gp2 = x_gaps2(xa, cx, lo_x, cell_x)
         sx = 0.0
         sy = 0.0
         sz = 0.0
@@ -576,54 +680,57 @@ def compute_shifting(
         gz = 0.0
         div_r = 0.0
         for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            kz = neighbour_cell(cz, dz, nz, per_z)
-            if kz < 0 or (nz == 1 and dz != 0):
+            kz, gz2, oz = axis_row(za, cz, dz, nz, per_z, lo_z, cell_z, len_z)
+            if kz < 0 or (nz == 1 and dz != 0) or gz2 >= support2:
                 continue
             for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                ky = neighbour_cell(cy, dy, ny, per_y)
-                if ky < 0:
+                ky, gy2, oy = axis_row(ya, cy, dy, ny, per_y, lo_y, cell_y, len_y)
+                if ky < 0 or gz2 + gy2 >= support2:
                     continue
                 row = (kz * ny + ky) * nx
-                x0, x1, x2, x3 = x_cell_runs(cx, nx, per_x)
+                x0, x1, x2, x3, ox2 = x_reach_runs(cx, nx, per_x, len_x, support2 - gz2 - gy2,
+                                                      gm2, gm1, gp1, gp2)
                 if x1 > x0:  # always true; keeps the loop bodies at one depth
                     p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
-                    for kk in range(p1 - p0 + q1 - q0):
-                        b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - f_pos[0, b], len_x, per_x)
-                        ry = min_image(ya - f_pos[1, b], len_y, per_y)
-                        rz = min_image(za - f_pos[2, b], len_z, per_z)
-                        r2 = rx * rx + ry * ry + rz * rz
-                        if r2 >= support2 or b == a:
-                            continue
-                        r = np.sqrt(r2)
-                        vfw = f_mass[b] / f_rho[b] * kernel_dw_dr_over_r(r, h, norm)
-                        vfs = vfw * shifting_pair_weight(kernel_w(r, h, norm), w_dx)
-                        sx += vfs * rx
-                        sy += vfs * ry
-                        sz += vfs * rz
-                        gx += vfw * rx
-                        gy += vfw * ry
-                        gz += vfw * rz
-                        div_r -= vfw * r2
+                    for run in range(2):  # the x-run, then its part across a seam
+                        b0, b1, ox = (p0, p1, 0.0) if run == 0 else (q0, q1, ox2)
+                        for b in range(b0, b1):
+                            rx = (xa - f_pos[0, b]) + ox
+                            ry = (ya - f_pos[1, b]) + oy
+                            rz = (za - f_pos[2, b]) + oz
+                            r2 = rx * rx + ry * ry + rz * rz
+                            if r2 >= support2 or b == a:
+                                continue
+                            r = np.sqrt(r2)
+                            vfw = f_mass[b] / f_rho[b] * kernel_dw_dr_over_r(r, h, norm)
+                            vfs = vfw * shifting_pair_weight(kernel_w(r, h, norm), w_dx)
+                            sx += vfs * rx
+                            sy += vfs * ry
+                            sz += vfs * rz
+                            gx += vfw * rx
+                            gy += vfw * ry
+                            gz += vfw * rz
+                            div_r -= vfw * r2
                     p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
-                    for kk in range(p1 - p0 + q1 - q0):
-                        s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - s_pos[0, s], len_x, per_x)
-                        ry = min_image(ya - s_pos[1, s], len_y, per_y)
-                        rz = min_image(za - s_pos[2, s], len_z, per_z)
-                        r2 = rx * rx + ry * ry + rz * rz
-                        if r2 >= support2:
-                            continue
-                        r = np.sqrt(r2)
-                        vfw = s_volume[s] * kernel_dw_dr_over_r(r, h, norm)
-                        vfs = vfw * shifting_pair_weight(kernel_w(r, h, norm), w_dx)
-                        sx += vfs * rx
-                        sy += vfs * ry
-                        sz += vfs * rz
-                        gx += vfw * rx
-                        gy += vfw * ry
-                        gz += vfw * rz
-                        div_r -= vfw * r2
+                    for run in range(2):  # the x-run, then its part across a seam
+                        b0, b1, ox = (p0, p1, 0.0) if run == 0 else (q0, q1, ox2)
+                        for s in range(b0, b1):
+                            rx = (xa - s_pos[0, s]) + ox
+                            ry = (ya - s_pos[1, s]) + oy
+                            rz = (za - s_pos[2, s]) + oz
+                            r2 = rx * rx + ry * ry + rz * rz
+                            if r2 >= support2:
+                                continue
+                            r = np.sqrt(r2)
+                            vfw = s_volume[s] * kernel_dw_dr_over_r(r, h, norm)
+                            vfs = vfw * shifting_pair_weight(kernel_w(r, h, norm), w_dx)
+                            sx += vfs * rx
+                            sy += vfs * ry
+                            sz += vfs * rz
+                            gx += vfw * rx
+                            gy += vfw * ry
+                            gz += vfw * rz
+                            div_r -= vfw * r2
         dxa, dya, dza = shift_displacement(sx, sy, sz, gx, gy, gz, div_r, dim, coeff, max_shift)
         shift[0, a] = dxa
         shift[1, a] = dya
@@ -660,6 +767,9 @@ def shepard_density(
     # loop-invariant grid flags as locals, so the candidate loop does not reload them
     per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
     len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
+    lo_x, lo_y, lo_z = grid_lo[0], grid_lo[1], grid_lo[2]
+    cell_x, cell_y, cell_z = (1.0 / grid_inv_cell[0], 1.0 / grid_inv_cell[1],
+                              1.0 / grid_inv_cell[2])
     for a in prange(f_pos.shape[1]):
         if f_tag[a] != 0:
             continue  # a mirror ghost: sph_core.mirror copies its state from its partner
@@ -667,43 +777,47 @@ def shepard_density(
         cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
         cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
         cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+        gm2, gm1, gp1, gp2 = x_gaps2(xa, cx, lo_x, cell_x)
         num = 0.0
         den = 0.0
         for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            kz = neighbour_cell(cz, dz, nz, per_z)
-            if kz < 0 or (nz == 1 and dz != 0):
+            kz, gz2, oz = axis_row(za, cz, dz, nz, per_z, lo_z, cell_z, len_z)
+            if kz < 0 or (nz == 1 and dz != 0) or gz2 >= support2:
                 continue
             for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                ky = neighbour_cell(cy, dy, ny, per_y)
-                if ky < 0:
+                ky, gy2, oy = axis_row(ya, cy, dy, ny, per_y, lo_y, cell_y, len_y)
+                if ky < 0 or gz2 + gy2 >= support2:
                     continue
                 row = (kz * ny + ky) * nx
-                x0, x1, x2, x3 = x_cell_runs(cx, nx, per_x)
+                x0, x1, x2, x3, ox2 = x_reach_runs(cx, nx, per_x, len_x, support2 - gz2 - gy2,
+                                                      gm2, gm1, gp1, gp2)
                 if x1 > x0:  # always true; keeps the loop bodies at one depth
                     p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
-                    for kk in range(p1 - p0 + q1 - q0):
-                        b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - f_pos[0, b], len_x, per_x)
-                        ry = min_image(ya - f_pos[1, b], len_y, per_y)
-                        rz = min_image(za - f_pos[2, b], len_z, per_z)
-                        r2 = rx * rx + ry * ry + rz * rz
-                        if r2 >= support2:
-                            continue
-                        w = kernel_w(np.sqrt(r2), h, norm)
-                        num += f_mass[b] * w
-                        den += f_mass[b] / f_rho[b] * w
+                    for run in range(2):  # the x-run, then its part across a seam
+                        b0, b1, ox = (p0, p1, 0.0) if run == 0 else (q0, q1, ox2)
+                        for b in range(b0, b1):
+                            rx = (xa - f_pos[0, b]) + ox
+                            ry = (ya - f_pos[1, b]) + oy
+                            rz = (za - f_pos[2, b]) + oz
+                            r2 = rx * rx + ry * ry + rz * rz
+                            if r2 >= support2:
+                                continue
+                            w = kernel_w(np.sqrt(r2), h, norm)
+                            num += f_mass[b] * w
+                            den += f_mass[b] / f_rho[b] * w
                     p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
-                    for kk in range(p1 - p0 + q1 - q0):
-                        s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - s_pos[0, s], len_x, per_x)
-                        ry = min_image(ya - s_pos[1, s], len_y, per_y)
-                        rz = min_image(za - s_pos[2, s], len_z, per_z)
-                        r2 = rx * rx + ry * ry + rz * rz
-                        if r2 >= support2:
-                            continue
-                        w = kernel_w(np.sqrt(r2), h, norm)
-                        num += s_rho[s] * s_volume[s] * w
-                        den += s_volume[s] * w
+                    for run in range(2):  # the x-run, then its part across a seam
+                        b0, b1, ox = (p0, p1, 0.0) if run == 0 else (q0, q1, ox2)
+                        for s in range(b0, b1):
+                            rx = (xa - s_pos[0, s]) + ox
+                            ry = (ya - s_pos[1, s]) + oy
+                            rz = (za - s_pos[2, s]) + oz
+                            r2 = rx * rx + ry * ry + rz * rz
+                            if r2 >= support2:
+                                continue
+                            w = kernel_w(np.sqrt(r2), h, norm)
+                            num += s_rho[s] * s_volume[s] * w
+                            den += s_volume[s] * w
         rho_out[a] = num / den if den > 0.0 else f_rho[a]
 
 
@@ -740,36 +854,42 @@ def interpolate_fields(
     # loop-invariant grid flags as locals, so the candidate loop does not reload them
     per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
     len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
+    lo_x, lo_y, lo_z = grid_lo[0], grid_lo[1], grid_lo[2]
+    cell_x, cell_y, cell_z = (1.0 / grid_inv_cell[0], 1.0 / grid_inv_cell[1],
+                              1.0 / grid_inv_cell[2])
     for i in prange(points.shape[1]):
         xa, ya, za = points[0, i], points[1, i], points[2, i]
         cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
         cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
         cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+        gm2, gm1, gp1, gp2 = x_gaps2(xa, cx, lo_x, cell_x)
         sw = 0.0
         spw = 0.0
         for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            kz = neighbour_cell(cz, dz, nz, per_z)
-            if kz < 0 or (nz == 1 and dz != 0):
+            kz, gz2, oz = axis_row(za, cz, dz, nz, per_z, lo_z, cell_z, len_z)
+            if kz < 0 or (nz == 1 and dz != 0) or gz2 >= support2:
                 continue
             for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                ky = neighbour_cell(cy, dy, ny, per_y)
-                if ky < 0:
+                ky, gy2, oy = axis_row(ya, cy, dy, ny, per_y, lo_y, cell_y, len_y)
+                if ky < 0 or gz2 + gy2 >= support2:
                     continue
                 row = (kz * ny + ky) * nx
-                x0, x1, x2, x3 = x_cell_runs(cx, nx, per_x)
+                x0, x1, x2, x3, ox2 = x_reach_runs(cx, nx, per_x, len_x, support2 - gz2 - gy2,
+                                                      gm2, gm1, gp1, gp2)
                 if x1 > x0:  # always true; keeps the loop bodies at one depth
                     p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
-                    for kk in range(p1 - p0 + q1 - q0):
-                        b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - f_pos[0, b], len_x, per_x)
-                        ry = min_image(ya - f_pos[1, b], len_y, per_y)
-                        rz = min_image(za - f_pos[2, b], len_z, per_z)
-                        r2 = rx * rx + ry * ry + rz * rz
-                        if r2 >= support2:
-                            continue
-                        vw = f_mass[b] / f_rho[b] * kernel_w(np.sqrt(r2), h, norm)
-                        sw += vw
-                        spw += vw * f_p[b]
+                    for run in range(2):  # the x-run, then its part across a seam
+                        b0, b1, ox = (p0, p1, 0.0) if run == 0 else (q0, q1, ox2)
+                        for b in range(b0, b1):
+                            rx = (xa - f_pos[0, b]) + ox
+                            ry = (ya - f_pos[1, b]) + oy
+                            rz = (za - f_pos[2, b]) + oz
+                            r2 = rx * rx + ry * ry + rz * rz
+                            if r2 >= support2:
+                                continue
+                            vw = f_mass[b] / f_rho[b] * kernel_w(np.sqrt(r2), h, norm)
+                            sw += vw
+                            spw += vw * f_p[b]
         volume_fraction_out[i] = sw
         pressure_out[i] = spw / sw if sw > 1e-12 else 0.0
 
@@ -938,39 +1058,46 @@ def count_neighbours(f_pos, f_cell_start, s_pos, s_cell_start, grid_lo, grid_inv
     # loop-invariant grid flags as locals, so the candidate loop does not reload them
     per_x, per_y, per_z = periodic[0], periodic[1], periodic[2]
     len_x, len_y, len_z = box_len[0], box_len[1], box_len[2]
+    lo_x, lo_y, lo_z = grid_lo[0], grid_lo[1], grid_lo[2]
+    cell_x, cell_y, cell_z = (1.0 / grid_inv_cell[0], 1.0 / grid_inv_cell[1],
+                              1.0 / grid_inv_cell[2])
     for a in prange(f_pos.shape[1]):
         xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
         cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
         cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
         cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
+        gm2, gm1, gp1, gp2 = x_gaps2(xa, cx, lo_x, cell_x)
         n = 0
         for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            kz = neighbour_cell(cz, dz, nz, per_z)
-            if kz < 0 or (nz == 1 and dz != 0):
+            kz, gz2, oz = axis_row(za, cz, dz, nz, per_z, lo_z, cell_z, len_z)
+            if kz < 0 or (nz == 1 and dz != 0) or gz2 >= support2:
                 continue
             for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                ky = neighbour_cell(cy, dy, ny, per_y)
-                if ky < 0:
+                ky, gy2, oy = axis_row(ya, cy, dy, ny, per_y, lo_y, cell_y, len_y)
+                if ky < 0 or gz2 + gy2 >= support2:
                     continue
                 row = (kz * ny + ky) * nx
-                x0, x1, x2, x3 = x_cell_runs(cx, nx, per_x)
+                x0, x1, x2, x3, ox2 = x_reach_runs(cx, nx, per_x, len_x, support2 - gz2 - gy2,
+                                                      gm2, gm1, gp1, gp2)
                 if x1 > x0:  # always true; keeps the loop bodies at one depth
                     p0, p1, q0, q1 = particle_runs(f_cell_start, row, x0, x1, x2, x3)
-                    for kk in range(p1 - p0 + q1 - q0):
-                        b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - f_pos[0, b], len_x, per_x)
-                        ry = min_image(ya - f_pos[1, b], len_y, per_y)
-                        rz = min_image(za - f_pos[2, b], len_z, per_z)
-                        if rx * rx + ry * ry + rz * rz < support2 and b != a:
-                            n += 1
+                    for run in range(2):  # the x-run, then its part across a seam
+                        b0, b1, ox = (p0, p1, 0.0) if run == 0 else (q0, q1, ox2)
+                        for b in range(b0, b1):
+                            rx = (xa - f_pos[0, b]) + ox
+                            ry = (ya - f_pos[1, b]) + oy
+                            rz = (za - f_pos[2, b]) + oz
+                            if rx * rx + ry * ry + rz * rz < support2 and b != a:
+                                n += 1
                     p0, p1, q0, q1 = particle_runs(s_cell_start, row, x0, x1, x2, x3)
-                    for kk in range(p1 - p0 + q1 - q0):
-                        s = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
-                        rx = min_image(xa - s_pos[0, s], len_x, per_x)
-                        ry = min_image(ya - s_pos[1, s], len_y, per_y)
-                        rz = min_image(za - s_pos[2, s], len_z, per_z)
-                        if rx * rx + ry * ry + rz * rz < support2:
-                            n += 1
+                    for run in range(2):  # the x-run, then its part across a seam
+                        b0, b1, ox = (p0, p1, 0.0) if run == 0 else (q0, q1, ox2)
+                        for s in range(b0, b1):
+                            rx = (xa - s_pos[0, s]) + ox
+                            ry = (ya - s_pos[1, s]) + oy
+                            rz = (za - s_pos[2, s]) + oz
+                            if rx * rx + ry * ry + rz * rz < support2:
+                                n += 1
         counts[a] = n
 
 
