@@ -119,7 +119,8 @@ def test_c30_wall_stays_intact(runs):
 
 
 @pytest.mark.xfail(strict=True, reason="measured: 0 fragments, all 176 particles loose at 2 s "
-                   "(G_f = 10 J/m^2; README.md, known limits)")
+                   "(G_f = 10 J/m^2), 125 at 1 s: the wall erodes from its base crack up "
+                   "(README.md, known limits)")
 def test_fragments_of_issue_14(runs):
     """At least 3 fragments of at least 5 % of the mass each; one moved by the wall's height."""
     data = runs["masonry"]
