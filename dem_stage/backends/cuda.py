@@ -33,7 +33,9 @@ from . import kernel_rows
 
 _device = cuda.jit(device=True)
 _rows = kernel_rows.compile_rows(_device, _device)
-compute_contact_forces_row = _rows["compute_contact_forces_row"]
+clear_contact_row = _rows["clear_contact_row"]
+collect_contacts = _rows["collect_contacts"]
+sum_contact_forces = _rows["sum_contact_forces"]
 compute_element_forces_row = _rows["compute_element_forces_row"]
 gather_particle_forces_row = _rows["gather_particle_forces_row"]
 kick_particles_row = _rows["kick_particles_row"]
@@ -68,14 +70,20 @@ def _contact_forces_kernel(
 ):
     i = cuda.grid(1)
     if i < position.shape[0]:
-        compute_contact_forces_row(
-            i, position, velocity, omega, radius, inv_mass, compliance, shear_compliance,
-            body_id, body_self_contact, active, bond_ptr, bond_partner, bond_count, cell_of,
-            cell_start, sorted_index, n_cx, n_cy, n_cz, plane_point, plane_normal, law,
-            linear_stiffness, damping, stiffness_ratio, friction, dt, hist_count_old,
-            hist_partner_old, hist_xi_old, hist_count_new, hist_partner_new, hist_xi_new, force,
-            torque, overflow, max_overlap, max_overlap_partner, wall_force,
-        )
+        clear_contact_row(i, force, torque, wall_force, overflow, max_overlap,
+                          max_overlap_partner, hist_count_new)
+        if active[i] != 0:
+            count = collect_contacts(
+                i, position, radius, inv_mass, body_id, body_self_contact, bond_ptr,
+                bond_partner, bond_count, cell_of, cell_start, sorted_index, n_cx, n_cy, n_cz,
+                plane_point, plane_normal, hist_partner_new, overflow)
+            hist_count_new[i] = count
+            sum_contact_forces(
+                i, count, position, velocity, omega, radius, inv_mass, compliance,
+                shear_compliance, plane_point, plane_normal, law, linear_stiffness, damping,
+                stiffness_ratio, friction, dt, hist_count_old, hist_partner_old, hist_xi_old,
+                hist_partner_new, hist_xi_new, force, torque, max_overlap, max_overlap_partner,
+                wall_force)
 
 
 def compute_contact_forces(

@@ -132,24 +132,9 @@ def collect_contacts(
     return count
 
 
-def compute_contact_forces_row(
-    i, position, velocity, omega, radius, inv_mass, compliance, shear_compliance, body_id,
-    body_self_contact, active, bond_ptr, bond_partner, bond_count, cell_of, cell_start,
-    sorted_index, n_cx, n_cy, n_cz, plane_point, plane_normal, law, linear_stiffness, damping,
-    stiffness_ratio, friction, dt, hist_count_old, hist_partner_old, hist_xi_old, hist_count_new,
-    hist_partner_new, hist_xi_new, force, torque, overflow, max_overlap, max_overlap_partner,
-    wall_force,
-):
-    """Contact force and torque on sphere i (``compute_contact_forces``, one sphere).
-
-    Per contact (in partner order): the normal, overlap and effective properties (sphere or
-    plane), the contact-point velocities (``contact_point_velocity``), the normal force
-    (``normal_force``), the spring carried over by partner key from ``hist_*_old``
-    (``carry_tangential_spring``), the tangential force with its Coulomb cap and slip reset
-    (``tangential_force``); the force on i is ``-f_n n + F_t``, its torque ``(l_i n) x F``. Both
-    spheres of a pair evaluate the same operations on exactly negated vectors, so their forces
-    are exactly opposite.
-    """
+def clear_contact_row(i, force, torque, wall_force, overflow, max_overlap, max_overlap_partner,
+                      hist_count_new):
+    """Zero the outputs of sphere i before its contacts are summed (or left out: inactive)."""
     force[i, 0] = 0.0
     force[i, 1] = 0.0
     force[i, 2] = 0.0
@@ -163,14 +148,25 @@ def compute_contact_forces_row(
     max_overlap[i] = 0.0
     max_overlap_partner[i] = 0
     hist_count_new[i] = 0
-    if active[i] == 0:
-        return
-    count = collect_contacts(
-        i, position, radius, inv_mass, body_id, body_self_contact, bond_ptr, bond_partner,
-        bond_count, cell_of, cell_start, sorted_index, n_cx, n_cy, n_cz, plane_point,
-        plane_normal, hist_partner_new, overflow,
-    )
-    hist_count_new[i] = count
+
+
+def sum_contact_forces(
+    i, count, position, velocity, omega, radius, inv_mass, compliance, shear_compliance,
+    plane_point, plane_normal, law, linear_stiffness, damping, stiffness_ratio, friction, dt,
+    hist_count_old, hist_partner_old, hist_xi_old, hist_partner_new, hist_xi_new, force, torque,
+    max_overlap, max_overlap_partner, wall_force,
+):
+    """Contact force and torque on sphere i from its ``count`` contacts of ``collect_contacts``.
+
+    Per contact (in partner order): the normal, overlap and effective properties (sphere or
+    plane), the contact-point velocities (``contact_point_velocity``), the normal force
+    (``normal_force``), the spring carried over by partner key from ``hist_*_old``
+    (``carry_tangential_spring``), the tangential force with its Coulomb cap and slip reset
+    (``tangential_force``); the force on i is ``-f_n n + F_t``, its torque ``(l_i n) x F``. Both
+    spheres of a pair evaluate the same operations on exactly negated vectors, so their forces
+    are exactly opposite. Fewer than 30 arguments: numba inlines the call into the CPU loop
+    (CPython passes more as ``*args``, which it cannot inline).
+    """
     xi = position[i, 0]
     yi = position[i, 1]
     zi = position[i, 2]
@@ -576,16 +572,16 @@ MATH = (
 )
 #: Helpers and rows, callees first.
 ROWS = (
-    is_bonded, plane_gap, collect_contacts, compute_contact_forces_row,
+    is_bonded, plane_gap, clear_contact_row, collect_contacts, sum_contact_forces,
     compute_element_forces_row, gather_particle_forces_row, kick_particles_row,
     drift_particles_row, reduce_body_loads_row, reduce_elastic_bodies_row,
     reduce_body_contact_forces_row, space_omega, kick_bodies_row, drift_bodies_row,
     update_body_spheres_row,
 )
-#: Rows the CPU backend calls rather than inlines into its ``prange`` loop: numba's inliner
-#: rejects a call of more than 30 arguments (CPython then passes them as ``*args``), and its
-#: parfor analysis cannot follow the re-bound quaternion tuples of ``drift_bodies_row``.
-CALLED_ON_CPU = ("compute_contact_forces_row", "drift_bodies_row")
+#: Rows the CPU backend calls rather than inlines into its ``prange`` loop: numba's parfor
+#: analysis cannot follow the re-bound quaternion tuples of ``drift_bodies_row``. (Every row
+#: has fewer than 30 arguments: CPython passes more as ``*args``, which numba cannot inline.)
+CALLED_ON_CPU = ("drift_bodies_row",)
 
 
 def compile_rows(inline, called) -> dict:
