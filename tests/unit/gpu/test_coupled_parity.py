@@ -86,8 +86,8 @@ def test_coupled_steps_agree(systems):
                           ("solids", ("position", "velocity", "acceleration", "pressure"))):
         for name in names:
             diffs[f"{family}.{name}"] = (by_id(cpu, family, name), by_id(gpu, family, name))
-    diffs["solid_force"] = (cpu.solid_force[:, np.argsort(cpu.solids.ids)],
-                            gpu.kernels.to_host(gpu.solid_force)[
+    diffs["solid_force"] = (cpu.sph.solid_force[:, np.argsort(cpu.solids.ids)],
+                            gpu.kernels.to_host(gpu.sph.solid_force)[
                                 :, np.argsort(gpu.host("solids", "ids"))])
     for name in ("body_force", "body_torque"):
         diffs[name] = (getattr(cpu, name), getattr(gpu, name))
