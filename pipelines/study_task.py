@@ -223,6 +223,10 @@ def _die_with_parent(parent_pid: int) -> bool:
 
 def main(argv: list[str]) -> int:
     """``python -m pipelines.study_task PARENT_PID run ...``: the CLI run, tied to its worker."""
+    # SIGINT must raise KeyboardInterrupt here even when this process inherited it ignored (a
+    # study started with nohup or '&' from a script: Python then keeps SIG_IGN), or the SIGINT
+    # of the worker's death would not stop the run (it would hold the lock until ORPHAN_WAIT_S)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         if not _die_with_parent(int(argv[0])):
             return 130
