@@ -22,7 +22,7 @@ from numba import cuda, float64, int64
 from . import grid_math
 
 SIMULATOR = os.environ.get("NUMBA_ENABLE_CUDASIM") == "1"
-THREADS_PER_BLOCK = 32 if SIMULATOR else 128
+THREADS_PER_BLOCK = 8 if SIMULATOR else 128
 SCAN_THREADS = 32 if SIMULATOR else 512
 
 _device = cuda.jit(device=True)

@@ -1,13 +1,20 @@
-"""``tsunami warmup``: compile every numba kernel once into numba's on-disk cache.
+"""``tsunami warmup``: every numba kernel compiled once into numba's cache; the mound settled.
 
 With a cold cache the first coupled run spends about 110 CPU-seconds compiling (2-core VM);
 processes started together (``make test``'s two workers and the runs their tests spawn, a study's
-jobs) would each compile the same kernels. Here two processes compile disjoint sets side by side:
+jobs) would each compile the same kernels. Here three processes do disjoint jobs side by side:
 
 - ``sph``: a few steps of the 2-D hydrostatic tank (the SPH core), then of the coupled
   ``breakwater-overturn`` (coupling kernels; the DEM kernels are cached by then or compiled here);
 - ``dem``: a breakable QDEM block and a clump on a plane, sub-stepped through a fracture (the DEM
-  stage), then one FEM design check of the built-in caisson (dolfinx's form cache).
+  stage), then one FEM design check of the built-in caisson (dolfinx's form cache), then the SPH
+  passes the ``sph`` job's runs leave out (delta-SPH, shifting, a porous zone, the neighbour
+  count, the inflow fringe);
+- ``prepare``: the settled rubble mound of the built-in mound scenarios (``tsunami prepare``, into
+  ``runs/prepared`` of the current folder, where their runs look for it), which their runs and
+  tests would otherwise each settle (about 16 CPU-s), two at a time under ``make test``.
+
+The three jobs take 40-90 CPU-s each, so two cores finish them together.
 
 The cache lives where ``NUMBA_CACHE_DIR`` points. numba compiles a kernel again when the file
 that holds it changes, but not when only an inlined ``*_math`` function (or a kernel of another
@@ -26,14 +33,14 @@ import tempfile
 import time
 from pathlib import Path
 
-JOBS = ("sph", "dem")
+JOBS = ("sph", "dem", "prepare")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``warmup`` to the CLI."""
     p = sub.add_parser("warmup", help="compile the numba kernels once (numba's on-disk cache)")
-    p.add_argument("--job", choices=JOBS, help="one job in this process (default: both, in "
-                                               "two processes side by side)")
+    p.add_argument("--job", choices=JOBS, help="one job in this process (default: all, in "
+                                               "processes side by side)")
     p.set_defaults(func=cmd_warmup)
 
 
@@ -68,14 +75,77 @@ def _warm_dem(tmp: Path) -> None:
     for _ in range(5):
         dem.advance(2e-3)
     _cli("fem-check", "caisson", "--out", str(tmp / "fem"))
+    _warm_optional_sph_passes(tmp)
+
+
+# A 2-D channel with every optional fluid term switched on: the passes no built-in run of the
+# ``sph`` job reaches, compiled here instead of in each test process that needs them.
+_OPTIONAL_PASSES_CASE = """
+name = "warmup-optional-passes"
+dimension = 2
+[tank]
+lower_m = [0.0, 0.0]
+upper_m = [0.2, 0.1]
+periodic = [true, false]
+[[fluid]]
+name = "water"
+lower_m = [0.0, 0.0]
+upper_m = [0.2, 0.06]
+[[porous_zone]]
+name = "gravel"
+shape = "box"
+lower_m = [0.05, 0.0]
+upper_m = [0.15, 0.03]
+porosity = 0.4
+stone_diameter_m = 0.005
+[sph]
+particle_spacing_m = 0.01
+density_diffusion = "fourtakas"
+delta_sph = 0.1
+particle_shifting = true
+shepard_interval = 1
+[time]
+t_end_s = 1.0
+"""
+
+
+def _warm_optional_sph_passes(tmp: Path) -> None:
+    import numpy as np
+
+    from sph_core.backends import cpu
+    from sph_core.system import CellGrid, CellList, SphParameters, make_particles
+
+    case = tmp / "optional-passes.toml"
+    case.write_text(_OPTIONAL_PASSES_CASE)
+    _cli("run", str(case), "--max-steps", "3", "--quiet", "--threads", "1", "--out",
+         str(tmp / "optional"))
+    _cli("run", "cylinder-drag-2d", "--max-steps", "2", "--quiet", "--threads", "1", "--out",
+         str(tmp / "fringe"))
+    # the neighbour count of the diagnostics and the pruned-walk test
+    params = SphParameters(dim=2, spacing=0.01, domain_lower=(0.0, 0.0, 0.0),
+                           domain_upper=(0.1, 0.1, 0.0))
+    grid = CellGrid(params)
+    pos = np.zeros((3, 20))
+    pos[:2] = np.random.default_rng(0).uniform(0.0, 0.1, (2, 20))
+    fluid = make_particles(pos[:, :10], volume=np.full(10, 1e-4), density=np.full(10, 1e3))
+    solids = make_particles(pos[:, 10:], volume=np.full(10, 1e-4), density=np.full(10, 1e3))
+    f_cells, s_cells = CellList(grid, fluid.count), CellList(grid, solids.count)
+    f_cells.sort(fluid)
+    s_cells.sort(solids)
+    cpu.count_neighbours(fluid.position, f_cells.cell_start, solids.position, s_cells.cell_start,
+                         *grid.args(), params.h, np.zeros(fluid.count, dtype=np.int64))
+
+
+def _warm_prepare(tmp: Path) -> None:
+    _cli("prepare", "breakwater-mound-safe", "--quiet")
 
 
 def cmd_warmup(args: argparse.Namespace) -> int:
-    """Run one job here, or both in two processes; prints the wall time."""
+    """Run one job here, or all of them side by side; prints the wall time."""
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="tsunami-warmup-") as tmp:
         if args.job:
-            {"sph": _warm_sph, "dem": _warm_dem}[args.job](Path(tmp))
+            {"sph": _warm_sph, "dem": _warm_dem, "prepare": _warm_prepare}[args.job](Path(tmp))
             return 0
         procs = [subprocess.Popen([sys.executable, "-m", "pipelines", "warmup", "--job", job],
                                   env=dict(os.environ)) for job in JOBS]

@@ -44,7 +44,7 @@ from sph_core.kernel_math import SUPPORT_CELLS
 #: True under the CUDA simulator (NUMBA_ENABLE_CUDASIM=1), where every thread is a Python thread.
 SIMULATOR = os.environ.get("NUMBA_ENABLE_CUDASIM") == "1"
 #: threads per block of the particle kernels (small under the simulator: fewer idle threads).
-THREADS_PER_BLOCK = 32 if SIMULATOR else 128
+THREADS_PER_BLOCK = 8 if SIMULATOR else 128
 #: threads per block of the scan and reduction kernels (a compile-time shared-array size).
 SCAN_THREADS = 32 if SIMULATOR else 512
 #: blocks of the first reduction pass (grid-stride loop over the particles).
