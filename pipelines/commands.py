@@ -124,10 +124,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not args.pictures:
         print(f"  plots   : not drawn (--no-pictures); 'tsunami report {out}' draws them")
     damage = Path(out) / "damage.json"
-    if damage.is_file():  # damage cases (pipelines.damage)
+    if damage.is_file():  # damage cases (pipelines.damage_report)
         import json
 
-        from pipelines.damage import summary_lines
+        from pipelines.damage_report import summary_lines
 
         print(f"  damage  : {damage}")
         for line in summary_lines(json.loads(damage.read_text())):

@@ -124,7 +124,7 @@ class FemCheckConfig:
         "Kelvin-Voigt time of the QDEM body [s] (about 5 % of critical in its first mode)", ge=0))
     load_window_s: float = field(default=0.0, metadata=meta(
         "the FEM load is the moving average of the wetted pressures over this window [s]; 0 = the "
-        "caisson's first natural period (pipelines.damage.caisson_first_period_s)", ge=0))
+        "caisson's first natural period (pipelines.caisson_fem.caisson_first_period_s)", ge=0))
     qdem_mass_scale: float = field(default=1.0, metadata=meta(
         "mass scaling s of the QDEM body after the hand-over [-]: inertia s m, weight m g, so the "
         "statics (deflection, stress, failure) are exact and the stable DEM sub-step grows by "

@@ -173,7 +173,8 @@ class ImpactMonitor:
         self.recorder = None
         self._pending = None  # recorder state of a restart, applied once the DEM exists
         # dem -> (per-sphere part labels, part descriptions): splits a broken structure's
-        # contacts by fragment (set by pipelines.damage.DamageMonitor; None: whole bodies)
+        # contacts by fragment (set by pipelines.damage.DamageMonitor from
+        # pipelines.fragments; None: whole bodies)
         self.parts = None
         self._start(system)
         bodies = {b.name: b for b in scn.body}
@@ -202,7 +203,7 @@ class ImpactMonitor:
         """Start recording once the system's DEM holds every struck body.
 
         A run with free bodies has its DEM from the start; a ``[structure]`` with fracture builds
-        one at its hand-over (``DamageMonitor._qdem_system``: the fixed bodies become fixed
+        one at its hand-over (``pipelines.handover_build``: the fixed bodies become fixed
         clumps in it), and recording starts with the first step after it.
         """
         from coupling.impact import ImpactRecorder

@@ -32,7 +32,8 @@ from pipelines.case import Case, build_case, check_particle_budget, default_max_
 from pipelines.config import to_dict
 from pipelines.caisson_stability import StabilityProbeSet, has_free_caisson, write_summary
 from pipelines.coupled_case import BodyProbeSet, build_coupled_case, is_coupled
-from pipelines.damage import DamageMonitor, DamageProbeSet, needs_monitor
+from pipelines.damage import DamageMonitor, needs_monitor
+from pipelines.damage_report import DamageProbeSet
 from pipelines.errors import ScenarioError
 from pipelines.output import (
     CHECKPOINT_VERSION,

@@ -113,7 +113,7 @@ def test_bad_damage_input(cli, extra, message):
 
 def test_fragment_labels_follow_intact_quadruples():
     """Two quadruples sharing a face form one fragment; a broken one leaves its particles loose."""
-    from pipelines.damage import fragment_labels
+    from pipelines.fragments import fragment_labels
 
     tets = np.array([[0, 1, 2, 3], [1, 2, 3, 4], [5, 6, 7, 8], [8, 9, 10, 11]])
     alive = np.array([1, 1, 1, 0])

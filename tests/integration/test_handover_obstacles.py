@@ -17,6 +17,7 @@ import pytest
 from coupling import handover as ho
 from pipelines.coupled_case import build_coupled_case
 from pipelines.damage import DamageMonitor
+from pipelines.handover_build import build_handover_system
 from pipelines.scenario import load_scenario
 
 
@@ -27,11 +28,12 @@ def handed_over():
     case = build_coupled_case(scn)
     system = case.system()
     monitor = DamageMonitor(scn, system)
-    cells = ho.mesh_structure_cells(monitor.fem.smesh)
+    cells = ho.mesh_structure_cells(monitor.fem.model.smesh)
     centroid_z = cells.vertices[cells.cells].mean(axis=1)[:, 2]
     failed = cells.original[centroid_z < 0.2]  # the base layer of a 0.2 m mesh
-    new, report = monitor._qdem_system(system, cells, failed)
-    return scn, monitor, system, new, report
+    built = build_handover_system(scn, system, monitor.fem.model, cells, failed)
+    monitor.adopt_handover(built)  # as DamageMonitor._hand_over does (its report aside)
+    return scn, monitor, system, built.system, built.report
 
 
 def test_fixed_house_is_a_dem_obstacle(handed_over):
@@ -83,7 +85,7 @@ def test_wall_on_house_contact_is_an_impact_with_fem_check(handed_over):
     hits = impact.recorder.impacts
     assert hits and all(h.striker == "wall" and h.struck == "house" for h in hits)
     # one impact per piece of the broken wall that touched: the bonded wall and the loose
-    # particles of its failed base layer, each named by its part (DamageMonitor._striker_parts)
+    # particles of its failed base layer, each named by its part (FragmentTracker.striker_parts)
     parts = [h.striker_part for h in hits]
     n_wall = int((dem.host("body_id") == wall).sum())
     main = next(h for h in hits if h.striker_part["rank"] == 1)
@@ -120,11 +122,11 @@ def test_snapshot_fragment_labels(handed_over, tmp_path):
     wall = next(b for b in after.bodies if b.name == "wall")
     mine = (solids.ids >= wall.first_id) & (solids.ids < wall.first_id + wall.count)
     assert np.all(labels[~mine] == -1) and np.all(labels[mine] >= 0)
-    _, mass, _, _, quads, _ = monitor._fragments(after)
+    _, mass, _, _, quads, _ = monitor.fragments.pieces(after)
     assert labels.max() == int((quads > 0).sum()) and (labels == 0).sum() == int((quads == 0).sum())
     # fragment k's particles weigh the k-th largest bonded mass
     order = np.sort(mass[quads > 0])[::-1]
-    m = after.dem.host("mass")[np.flatnonzero(after.dem.host("body_id") == monitor._dem_body)]
+    m = after.dem.host("mass")[np.flatnonzero(after.dem.host("body_id") == monitor.fragments.dem_body)]
     local = solids.ids[mine] - wall.first_id
     for k in (1, int(labels.max())):
         assert m[local[labels[mine] == k]].sum() == pytest.approx(order[k - 1], rel=1e-12)
@@ -148,12 +150,11 @@ def test_qdem_mass_scale_key_reaches_the_handover_dem(handed_over):
     import copy
 
     scn, monitor, before, after, _ = handed_over
-    cells = ho.mesh_structure_cells(monitor.fem.smesh)
+    cells = ho.mesh_structure_cells(monitor.fem.model.smesh)
     centroid_z = cells.vertices[cells.cells].mean(axis=1)[:, 2]
     failed = cells.original[centroid_z < 0.2]
-    scaled = copy.copy(monitor)
-    scaled.scn = replace(scn, fem=replace(scn.fem, qdem_mass_scale=16.0))
-    new, _ = scaled._qdem_system(before, cells, failed)
+    scaled = replace(scn, fem=replace(scn.fem, qdem_mass_scale=16.0))
+    new = build_handover_system(scaled, before, monitor.fem.model, cells, failed).system
     dem, dem1 = new.dem, after.dem
     q = dem.qdem_particles
     assert dem.qdem_mass_scale == 16.0 and dem1.qdem_mass_scale == 1.0

@@ -5,7 +5,7 @@ of ``pipelines.coupled_case`` and its ``pipelines.damage.DamageMonitor``, steppe
 runner steps them. A tiny 3-D flume section (periodic in x and y, dx = 0.1 m: 72 fluid, 320
 solid particles): a 0.3 m reservoir held back by a weak wall 0.4 m thick and 0.4 m high. Step 1:
 the FEM check of the wall under the SPH pressure and its self-weight finds failed cells, and
-the hand-over replaces the wall by a QDEM body (``DamageMonitor._qdem_system``) with the
+the hand-over replaces the wall by a QDEM body (``pipelines.handover_build``) with the
 quadruples that overlap them removed; on "cuda" it builds device systems (``DemSystem``,
 ``FluidSystem``, ``CoupledSystem``). Step 2: the water and the wall's weight load the QDEM body,
 and more quadruples fail at three of the six DEM sub-steps of its advance, found on the device
@@ -121,7 +121,7 @@ def test_chain_agrees_across_handover_and_fracture(runs):
             assert other == pytest.approx(value, rel=TOL, abs=TOL * 1e-6), key
         else:
             assert other == value, key
-    np.testing.assert_array_equal(mon_cpu._failed_cells, mon_gpu._failed_cells)
+    np.testing.assert_array_equal(mon_cpu.failed_cells, mon_gpu.failed_cells)
 
     # after the hand-over: fluid, solid particles, QDEM state
     pairs = {f"fluid.{k}": (by_id(cpu, "fluid", k), by_id(gpu, "fluid", k))

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from pipelines.coupled_case import build_coupled_case
-from pipelines.damage import DamageMonitor, caisson_first_period_s
+from pipelines.caisson_fem import caisson_first_period_s
+from pipelines.damage import DamageMonitor
 from pipelines.scenario import load_scenario
 from sph_core.backends import cpu as sph_cpu
 
@@ -55,16 +56,16 @@ def _steps(monitor, system, seaward, pressures):
         system.solids.pressure[seaward] = p
         monitor.after_step(system)
         if system.step_count % EVERY == 0:
-            maps[system.step_count] = monitor.last["raw"]["failed"].copy()
+            maps[system.step_count] = monitor.fem.last["raw"]["failed"].copy()
     return maps
 
 
 def test_default_window_is_the_first_natural_period():
     monitor, _, _ = _setup()
-    assert monitor.load_window_s == pytest.approx(8.77e-3, rel=1e-3)
-    assert monitor.load_window_s == pytest.approx(
+    assert monitor.fem.load_window_s == pytest.approx(8.77e-3, rel=1e-3)
+    assert monitor.fem.load_window_s == pytest.approx(
         caisson_first_period_s(0.8, 2.0, 1.0e9, 0.2, 2300.0), rel=1e-12)
-    assert 12 < monitor.load_window_s / DT < 14
+    assert 12 < monitor.fem.load_window_s / DT < 14
 
 
 def test_one_step_spike_leaves_the_failure_map_held_load_changes_it():
@@ -73,11 +74,12 @@ def test_one_step_spike_leaves_the_failure_map_held_load_changes_it():
     maps = _steps(monitor, system, seaward, [P0] * (2 * EVERY - 1) + [10 * P0])
     assert not maps[EVERY].any()
     np.testing.assert_array_equal(maps[2 * EVERY], maps[EVERY])
-    last = monitor.checks[-1]
+    last = monitor.fem.checks[-1]
     assert last["peak_raw_pressure_pa"] == 10 * P0
-    assert last["peak_pressure_pa"] == pytest.approx(P0 * (1 + 9 * DT / monitor.load_window_s))
+    window = monitor.fem.load_window_s
+    assert last["peak_pressure_pa"] == pytest.approx(P0 * (1 + 9 * DT / window))
     maps = _steps(monitor, system, seaward, [10 * P0] * EVERY)  # held for 13 steps >= the window
-    assert monitor.checks[-1]["peak_pressure_pa"] == pytest.approx(10 * P0)
+    assert monitor.fem.checks[-1]["peak_pressure_pa"] == pytest.approx(10 * P0)
     assert maps[3 * EVERY].sum() > 0
     # without the window (shorter than a step) the same single spike fails the caisson
     raw, system, seaward = _setup("fem.load_window_s=1e-9")
@@ -99,5 +101,6 @@ def test_load_history_survives_get_state():
     _steps(monitor, system, seaward, [3 * P0] * 3)
     system.step_count, system.time = state
     _steps(fresh, system, seaward, [3 * P0] * 3)
-    assert fresh.checks[-1]["peak_pressure_pa"] == monitor.checks[-1]["peak_pressure_pa"]
-    np.testing.assert_array_equal(fresh.last["raw"]["index"], monitor.last["raw"]["index"])
+    assert fresh.fem.checks[-1]["peak_pressure_pa"] == monitor.fem.checks[-1]["peak_pressure_pa"]
+    np.testing.assert_array_equal(fresh.fem.last["raw"]["index"],
+                                  monitor.fem.last["raw"]["index"])
