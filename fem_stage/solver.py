@@ -31,6 +31,11 @@ from __future__ import annotations
 
 import dolfinx_solver  # noqa: F401  (orders MPI ahead of the dolfinx bindings)
 
+# h5py before petsc4py: PETSc's wheel loads its own HDF5 (1.14) and h5py, built against HDF5 2.0,
+# then fails on its first dataset ("Not a datatype") in any process that writes particles.h5 after
+# an FEM solve; loaded first, h5py keeps its own library.
+import h5py  # noqa: F401, I001
+
 import dataclasses
 import itertools
 import time
