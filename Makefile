@@ -57,7 +57,8 @@ $(STAMP): $(PY) pyproject.toml
 	@touch $(STAMP)
 
 run: $(STAMP)
-	$(VENV)/bin/tsunami run breakwater-fracture --threads 2 --out runs/breakwater-fracture
+	$(VENV)/bin/tsunami run seawall-collapse --threads 2 --out runs/seawall-collapse
+	$(VENV)/bin/tsunami render runs/seawall-collapse
 
 test: $(STAMP)
 	@# every numba kernel compiled once, in two processes, before the test processes start (they
