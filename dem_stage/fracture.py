@@ -32,6 +32,7 @@ class Fracture:
             self.bond_count.copy_to_device(bond_count)
             self.active.copy_to_device(active)
         self._alive_count = int(alive.sum())
+        self._drop_spent_quadruple_limit()
         self.fracture_events.append((self.time, int(failed.size)))
         self._stale = True
 

@@ -38,6 +38,19 @@ class Integration:
         self.dt_limits = {k: v for k, v in limits.items() if math.isfinite(v)}
         return min(self.dt_limits.values(), default=1.0)
 
+    def _drop_spent_quadruple_limit(self) -> None:
+        """Once no quadruple is intact, the sub-step is the contacts' alone.
+
+        The quadruple limit is not re-estimated while some remain (a few intact quadruples keep
+        the intact lattice's highest frequency, and the estimate at the deformed positions
+        would make the sub-step depend on when it was taken); with none left it no longer
+        applies. Called after a fracture event and after ``set_state``, so a restarted run
+        takes the same sub-steps as the run it continues.
+        """
+        if self._alive_count == 0 and "quadruples" in self.dt_limits:
+            del self.dt_limits["quadruples"]
+            self._dt_estimate = min(self.dt_limits.values(), default=1.0)
+
     def _lattice_stiffness_times(self):
         """``u -> K u`` of the intact quadruples at the current positions (host, CPU kernels).
 

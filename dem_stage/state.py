@@ -100,6 +100,7 @@ class StateIO:
         self.time, self.steps, self._stale = t, int(steps), bool(stale)
         self.fracture_events = [(float(a), int(b)) for a, b in state["fracture_events"]]
         self._alive_count = int(self.host("element_alive").sum())
+        self._drop_spent_quadruple_limit()
         if self.on_device:
             self._grid = None  # the next advance sizes its cell grid from the restored spheres
 

@@ -60,3 +60,34 @@ def test_state_of_another_system_is_refused():
     saved = _case(6).get_state()
     with pytest.raises(InputError, match="shape"):
         _case(9).set_state(saved)
+
+
+def test_sub_step_is_the_contacts_once_no_quadruple_is_left():
+    """A block far weaker than its own weight loses every quadruple; from then on the sub-step is
+    the contact limit (the quadruple limit was the smaller one), also in a system restored from
+    that state, so a restart takes the run's sub-steps."""
+    def block():  # soft linear contacts: the intact lattice sets the sub-step
+        system = DemSystem(ContactModel(law="linear", normal_stiffness=1.0e4, restitution=0.5,
+                                        friction=0.4))
+        system.add_plane([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+        lattice = box_lattice([0.0, 0.0, 0.036], [0.2, 0.2, 0.136], 0.05 * np.sqrt(2.0))
+        system.add_qdem_body(lattice, density=2000.0, youngs_modulus=5.0e6, poisson_ratio=0.25,
+                             damping_time=1e-4, failure=FailureCriterion("rankine", 1.0),
+                             velocity=(0.0, 0.0, -1.0), name="block")
+        return system
+
+    a = block()
+    a.finalize()
+    limits = dict(a.dt_limits)
+    assert limits["quadruples"] < limits["contacts"]
+    assert a.stable_dt() == limits["quadruples"]
+    for _ in range(40):
+        a.advance(2e-3)
+        if a.host("element_alive").sum() == 0:
+            break
+    assert a.host("element_alive").sum() == 0, "the 1 Pa block kept quadruples"
+    assert "quadruples" not in a.dt_limits
+    assert a.stable_dt() == limits["contacts"]
+    b = block()
+    b.set_state(a.get_state())
+    assert b.stable_dt() == a.stable_dt()
