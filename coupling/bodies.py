@@ -38,15 +38,59 @@ def lattice_body_properties(
     return mass, com, inertia
 
 
+def exposed_particles(positions: np.ndarray, spacing: float, periods=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """Which particles of a lattice body have a missing axis neighbour (its outer layer).
+
+    A particle whose 2 dim neighbours at +-dx along the axes are all in the body lies at least
+    one spacing inside it: a sphere of radius dx/2 there can only be reached by another sphere
+    through an outer sphere overlapped by more than dx, so a fixed clump of the outer layer
+    alone has the contacts of the filled one.
+
+    Args:
+        positions: (3, k) centres on a lattice of spacing dx [m] (unused axes all equal).
+        spacing: dx [m].
+        periods: length of each periodic axis [m] (0 = not periodic): a neighbour across the
+            period counts.
+
+    Returns:
+        (k,) bool, True for the particles of the outer layer.
+    """
+    pos = np.asarray(positions, dtype=np.float64)
+    ijk = np.rint((pos - pos.min(axis=1, keepdims=True)) / spacing).astype(np.int64)
+    span = ijk.max(axis=1) + 1
+    wrap = [int(round(L / spacing)) if L > 0 else 0 for L in periods]
+    size = [max(int(span[a]), wrap[a]) + 2 for a in range(3)]
+
+    def key(idx):
+        return (idx[0] * size[1] + idx[1]) * size[2] + idx[2]
+
+    present = np.sort(key(ijk))
+    exposed = np.zeros(pos.shape[1], dtype=bool)
+    for a in range(3):
+        if span[a] == 1 and wrap[a] == 0:
+            continue  # an unused axis of a 2-D body
+        for step in (-1, 1):
+            nb = ijk.copy()
+            nb[a] += step
+            if wrap[a]:
+                nb[a] %= wrap[a]
+            found = np.searchsorted(present, key(nb))
+            found = np.minimum(found, present.size - 1)
+            exposed |= present[found] != key(nb)
+    return exposed
+
+
 def rigid_clump_from_particles(
     dem, positions: np.ndarray, spacing: float, dim: int, density: float, *,
     motion: str = "free", velocity=(0.0, 0.0, 0.0), name: str = "",
-    youngs_modulus: float = 1.0e9, poisson_ratio: float = 0.3,
+    youngs_modulus: float = 1.0e9, poisson_ratio: float = 0.3, spheres=None,
 ) -> int:
     """Add to ``dem`` a rigid clump with one sphere (radius dx/2) per solid particle.
 
     Mass and inertia are those of the filled lattice cells (``lattice_body_properties``), not of
-    the spheres, so that buoyancy and weight refer to the same volume.
+    the spheres, so that buoyancy and weight refer to the same volume. ``spheres`` (a (k,) bool
+    mask, e.g. ``exposed_particles``) keeps the spheres of some particles only; mass and
+    inertia stay those of all of them.
 
     Args:
         dem: a ``dem_stage.DemSystem`` still open for bodies.
@@ -62,6 +106,8 @@ def rigid_clump_from_particles(
         raise InputError(f"body '{name}': density must be > 0, got {density}")
     mass, com, inertia = lattice_body_properties(positions, spacing, dim, density)
     centers = np.ascontiguousarray(np.asarray(positions, dtype=np.float64).T)
+    if spheres is not None:
+        centers = np.ascontiguousarray(centers[np.asarray(spheres, dtype=bool)])
     return dem.add_clump(
         centers, np.full(centers.shape[0], 0.5 * spacing), mass=mass, inertia=inertia,
         center_of_mass=com, velocity=velocity, motion=motion, name=name or None,

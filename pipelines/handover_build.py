@@ -145,12 +145,14 @@ def fixed_obstacles(scn, dem, bodies, solids: ParticleSet) -> dict[int, int]:
 
     The fragments of the structure strike what stands downstream of it (a house, a building:
     ``[[body]]`` tables of motion "fixed"): each becomes a fixed clump of one sphere of radius
-    dx/2 per solid particle (``coupling.rigid_clump_from_particles``, contact elasticity
+    dx/2 per solid particle of its outer layer (``coupling.bodies.exposed_particles``: the
+    inner ones can never be touched; seawall-collapse's house keeps 448 of 1,800 spheres)
+    (``coupling.rigid_clump_from_particles``, contact elasticity
     ``coupling.youngs_modulus_pa``, as the fixed bodies of a DEM built at the start), so that
     an ``[impact]`` check of it sees the fragments' contact forces. Prescribed bodies (a
     paddle) and the tank walls stay out of the DEM (the tank's planes stand for the walls).
     """
-    from coupling import rigid_clump_from_particles
+    from coupling.bodies import exposed_particles, rigid_clump_from_particles
     from pipelines.bodies import CouplingConfig
 
     cfg = scn.coupling or CouplingConfig()
@@ -162,9 +164,12 @@ def fixed_obstacles(scn, dem, bodies, solids: ParticleSet) -> dict[int, int]:
         mine = (solids.ids >= b.first_id) & (solids.ids < b.first_id + b.count)
         order = np.argsort(solids.ids[mine], kind="stable")
         pts = solids.position[:, mine][:, order]
+        dx = scn.sph.particle_spacing_m
+        periods = [hi - lo if p else 0.0 for lo, hi, p in zip(
+            scn.tank.lower_m, scn.tank.upper_m, scn.tank.periodic, strict=True)]
         out[k] = rigid_clump_from_particles(
-            dem, pts, scn.sph.particle_spacing_m, 3, configs[b.name].density_kg_m3,
-            motion="fixed", name=b.name, youngs_modulus=cfg.youngs_modulus_pa)
+            dem, pts, dx, 3, configs[b.name].density_kg_m3, motion="fixed", name=b.name,
+            youngs_modulus=cfg.youngs_modulus_pa, spheres=exposed_particles(pts, dx, periods))
     return out
 
 
