@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import time
 
+import numba
 import numpy as np
 
 from . import time_step
@@ -251,6 +252,19 @@ class Integration:
             return n_sub
         if not np.all(np.isfinite(self.external_force)):
             raise InputError("external_force contains non-finite values")
+        threads = numba.get_num_threads()
+        serial = threads > 1 and self.n_spheres < self.parallel_min_spheres
+        if serial:  # small systems: the parallel regions' fork and join would dominate
+            numba.set_num_threads(1)
+        try:
+            self._advance_cpu(dt, n_sub)
+        finally:
+            if serial:
+                numba.set_num_threads(threads)
+        return n_sub
+
+    def _advance_cpu(self, dt: float, n_sub: int) -> None:
+        """``n_sub`` sub-steps of ``dt`` on the CPU (``advance``)."""
         self._assemble_loads()
         remaining = n_sub
         while remaining > 0:
@@ -284,7 +298,6 @@ class Integration:
         self._assemble_loads()
         self._update_elastic_summaries()
         self._check_finite(dt)
-        return n_sub
 
     def _substep_arrays(self) -> tuple:
         """The arrays of ``cpu.advance_substeps`` after its flags, in its order (read each call:

@@ -60,6 +60,13 @@ BACKENDS = ("cpu", "cuda")
 #: GPU: sub-steps per pass for the rest of an advance in which a quadruple failed
 #: (``DeviceReplay._advance_device``).
 FRACTURE_PASS_SUBSTEPS = 4
+#: CPU: systems of fewer spheres take their sub-steps on one thread. A sub-step is about 15
+#: parallel regions, each paying the OpenMP fork and join (10-35 us on the 2-core VM) whatever its
+#: size. ``bench/dem_threads.py`` (loose spheres, 2-core VM with two other busy processes), one
+#: thread against two: 245 spheres 187 us / 978 us a sub-step, 2,000: 1.7 / 2.9 ms, 18,000: 14.8 /
+#: 21.1 ms, 50,000: 35 / 46 ms. Above 20,000 the parallel kernels stay on, where a machine of its
+#: own gains from them. The results do not depend on the thread count: only the speed changes.
+PARALLEL_MIN_SPHERES = 20_000
 
 
 def load_backend(name: str):
@@ -127,6 +134,8 @@ class DemSystem(BodyBuilding, Allocation, CellLists, Integration, DeviceReplay, 
         self.particle_damping = float(particle_damping)
         self.initial_overlap_tolerance = float(initial_overlap_tolerance)
         self._dt_fixed = None if dt is None else positive(dt, "dt")
+        #: below this many spheres the CPU sub-steps run on one thread (``Integration.advance``)
+        self.parallel_min_spheres = PARALLEL_MIN_SPHERES
         self._bodies: list[BodySpec] = []
         self._planes: list[tuple[np.ndarray, np.ndarray, str]] = []
         self._final = False

@@ -46,13 +46,22 @@ def test_fixed_house_is_a_dem_obstacle(handed_over):
     house = next(b for b in after.bodies if b.name == "house")
     assert house.motion == "fixed" and names[house.dem_body] == "house"
     ptr = dem.host("body_sphere_ptr")
-    assert ptr[house.dem_body + 1] - ptr[house.dem_body] == house.count  # one sphere a particle
-    # the house's spheres sit on its solid particles
+    # the house's spheres sit on the solid particles of its outer layer, every one of them: the
+    # particles of the lattice box less its inner ones (y is periodic, the house spans it)
     spheres = dem.host("body_sphere")[ptr[house.dem_body]:ptr[house.dem_body + 1]]
     s = before.sph.solids
     mine = (s.ids >= house.first_id) & (s.ids < house.first_id + house.count)
-    pts = s.position[:, mine][:, np.argsort(s.ids[mine])].T
-    np.testing.assert_allclose(dem.host("position")[spheres], pts, rtol=0.0, atol=1e-12)
+    pts = s.position[:, mine][:, np.argsort(s.ids[mine])]
+    lo, hi = pts.min(axis=1), pts.max(axis=1)
+    on_face = (np.isclose(pts[0], lo[0]) | np.isclose(pts[0], hi[0]) | np.isclose(pts[2], lo[2])
+               | np.isclose(pts[2], hi[2]))
+    assert 0 < on_face.sum() < house.count
+    np.testing.assert_allclose(dem.host("position")[spheres], pts[:, on_face].T, rtol=0.0,
+                               atol=1e-12)
+    # mass and inertia of the filled house, not of its spheres
+    density = next(b for b in scn.body if b.name == "house").density_kg_m3
+    m_cell = density * scn.sph.particle_spacing_m ** 3
+    assert dem.host("body_mass")[house.dem_body] == pytest.approx(house.count * m_cell, rel=1e-12)
     assert report["quadruples_removed"] >= 1 and report["mass_error"] < 1e-12
 
 

@@ -16,6 +16,7 @@ def main() -> None:
     rng = np.random.default_rng(7)
     system = DemSystem(ContactModel(law="hertz", restitution=0.5, friction=0.4,
         reference_speed=3.0))
+    system.parallel_min_spheres = 0  # the parallel kernels even for this small case
     system.add_plane([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
     block = box_lattice([0.0, 0.0, 0.036], [0.4, 0.4, 0.236], 0.05 * np.sqrt(2.0))
     system.add_qdem_body(
