@@ -301,6 +301,10 @@ class CoupledSystem:
                             ("centers", (nb, 3)), ("no_spheres", (1, 3))):
             self._device[name] = k.zeros(shape, np.float64)
         self._prescribed = any(b.motion == "prescribed" for b in self.bodies)
+        #: callables ``hook(system, dt)`` run after the fluid's forces are on the DEM spheres and
+        #: before ``DemSystem.advance``: they may add to ``dem.external_force`` (the reaction of
+        #: an unresolved porous zone, ``pipelines.mound_coupling.MoundPores``).
+        self.dem_force_hooks: list = []
         self._prescribe(self.time)
         self._update_kinematics(0.0)
 
@@ -486,6 +490,8 @@ class CoupledSystem:
             self.coupling_kernels.scatter_external_force(
                 s.ids, s.tag, self.id0, d["sphere_of"], d["body_kind"], f.solid_force,
                 self.dem.external_force)
+            for hook in self.dem_force_hooks:
+                hook(self, dt)
             t.start("dem")
             self.dem.advance(dt)
             t.start("coupling")

@@ -185,9 +185,11 @@ class CoupledCase:
                             # settled stones overlap by their contact deflection
                             **({} if self.stones is None else {"initial_overlap_tolerance": 0.2}))
             if self.stones is not None:  # issue 19: stones first, in body order
-                from pipelines.mound_coupling import add_side_planes, add_stones, is_stone
+                from pipelines.mound_coupling import (add_levelling_layer, add_side_planes,
+                                                      add_stones, is_stone)
 
                 stone_dem = iter(add_stones(dem, self.stones))
+                add_levelling_layer(dem, scn)  # a fixed flat seat on the crest, if any
             local = solids.ids - solids.ids.min()
             by_id = np.zeros((3, solids.count))
             by_id[:, local] = solids.position
@@ -245,9 +247,10 @@ class CoupledCase:
         coupled = CoupledSystem(fs, specs, dem, hold_velocity=hold, hold_relaxation=tau,
                                 fringe=fringe, wall_forces=wall_forces)
         if self.stones is not None:  # issue 19: the run's DEM comes to rest before t = 0
-            from pipelines.mound_coupling import reseat
+            from pipelines.mound_coupling import attach_pores, reseat
 
             reseat(coupled, self.stones, scn)
+            attach_pores(coupled, self.stones, scn)  # water through the rubble (item 2)
         return coupled
 
     @property

@@ -42,6 +42,8 @@ from pipelines.errors import ScenarioError
 Z85 = NormalDist().inv_cdf(NormalDist().cdf(-2.0) + 0.85 * (1.0 - 2.0 * NormalDist().cdf(-2.0)))
 #: stone shapes: one sphere, or a rigid clump of four spheres on a regular tetrahedron.
 SHAPES = ("sphere", "clump4")
+#: ``pore_flow`` choices (``pipelines.mound_coupling``).
+PORE_FLOWS = ("unresolved", "none")
 
 
 @dataclass(frozen=True)
@@ -88,6 +90,23 @@ class MoundConfig:
         "the trim, every stone slower than sqrt(2 r g d50) [-]", gt=0, lt=1))
     max_settle_time_s: float = field(default=10.0, metadata=meta(
         "longest deposition (and, again, re-settling after the trim) [s]", gt=0))
+    level_crest: bool = field(default=False, metadata=meta(
+        "also trim the stones over the crest whose top is above the crest plane (a levelled "
+        "seat for a caisson; the crest then lies at or just below crest_height_m)"))
+    levelling_layer_m: float = field(default=0.0, metadata=meta(
+        "thickness t of a fixed levelling layer on the crest (one layer of spheres of diameter t "
+        "over the crest width; pipelines.mound_coupling.levelling_layer): the flat seat of a "
+        "caisson; 0 = none (the caisson rests on the stone tips); needs level_crest [m]", ge=0))
+    pore_flow: str = field(default="none", metadata=meta(
+        "water through the stones in a run: 'unresolved' (the fluid fills the mound, a porous "
+        "zone of the settled porosity drags it and pushes the stones; pipelines.mound_coupling) "
+        "or 'none' (every stone a solid of the SPH: a rough, nearly impermeable bed)",
+        choices=PORE_FLOWS))
+    pore_linear_coefficient: float = field(default=1000.0, metadata=meta(
+        "'unresolved': alpha of the laminar drag term with D = D_n50 (van Gent 1995, "
+        "stationary flow through rock) [-]", ge=0))
+    pore_quadratic_coefficient: float = field(default=1.1, metadata=meta(
+        "'unresolved': beta of the turbulent drag term with D = D_n50 (van Gent 1995) [-]", ge=0))
 
     def validate(self, source: str) -> None:
         """Checks between keys of the table (the flume fit is ``validate_mound``)."""
@@ -98,6 +117,9 @@ class MoundConfig:
         if self.berm_height_m >= self.crest_height_m:
             raise ScenarioError(f"{key}berm_height_m': {self.berm_height_m} expected below "
                                 f"crest_height_m = {self.crest_height_m}")
+        if self.levelling_layer_m > 0 and not self.level_crest:
+            raise ScenarioError(f"{key}levelling_layer_m': a levelling layer expects "
+                                "level_crest = true (no stone above the crest plane under it)")
         if (self.seaward_berm_m or self.harbour_berm_m) and self.berm_height_m <= 0:
             raise ScenarioError(f"{key}berm_height_m': a berm (seaward_berm_m or harbour_berm_m "
                                 "> 0) expects a height > 0")
@@ -182,6 +204,11 @@ def validate_mound(scn: Any, source: str) -> None:
     if hi[1] - lo[1] < 2.0 * d_hi:
         raise ScenarioError(f"{key}.d_max_m': the flume width {hi[1] - lo[1]} m expected at least "
                             f"two largest stones ({d_hi:.4g} m each)")
+    if cfg.pore_flow == "unresolved" and any(
+            z.shape == "mound" for z in getattr(scn, "porous_zone", ())):
+        raise ScenarioError(f"{key}.pore_flow': 'unresolved' makes the mound a porous zone "
+                            "already; expected no [[porous_zone]] with shape = 'mound' (the pore "
+                            "water would be dragged twice) or pore_flow = 'none'")
     if cfg.crest_height_m < 2.0 * d_hi:
         raise ScenarioError(f"{key}.crest_height_m': {cfg.crest_height_m} m expected at least two "
                             f"largest stones ({d_hi:.4g} m each)")
@@ -531,6 +558,21 @@ def place_stones(cfg: MoundConfig, crest_x: float, flume: Flume) -> tuple[Stones
     return Stones(diameter, mass, sphere_center, sphere_radius), (xa, xb)
 
 
+def trim_mask(cfg: MoundConfig, crest_x: float, flume: Flume, com: np.ndarray,
+              stones: Stones) -> np.ndarray:
+    """(m,) True for the stones kept: centre of mass on or below the mound's surface and, with
+    ``level_crest``, over the crest (centre within half a largest stone of the crest's x span)
+    no sphere top above the crest plane."""
+    ver = profile_vertices(cfg, crest_x)
+    keep = com[:, 2] - flume.lower[2] <= profile_height(ver, com[:, 0])
+    if cfg.level_crest:
+        reach = 0.5 * cfg.crest_width_m + 0.5 * cfg.size_range[1]
+        over = np.abs(com[:, 0] - crest_x) <= reach
+        top = np.max(stones.sphere_center[..., 2] + stones.sphere_radius, axis=1)
+        keep &= ~(over & (top - flume.lower[2] > cfg.crest_height_m))
+    return keep
+
+
 def deposit(cfg: MoundConfig, crest_x: float, flume: Flume, gravity: float = 9.81,
             progress: Callable[[float, int], None] | None = None) -> Deposit:
     """Place, drop and settle the stones, trim them to the mound and settle them again.
@@ -553,8 +595,7 @@ def deposit(cfg: MoundConfig, crest_x: float, flume: Flume, gravity: float = 9.8
     steps = dem.steps
     settled = _read_stones(dem, stones)
     com = stone_centers(dem)
-    ver = profile_vertices(cfg, crest_x)
-    keep = com[:, 2] - flume.lower[2] <= profile_height(ver, com[:, 0])
+    keep = trim_mask(cfg, crest_x, flume, com, settled)
     kept = Stones(settled.diameter[keep], settled.mass[keep], settled.sphere_center[keep],
                   settled.sphere_radius[keep])
     if len(kept.mass) == 0:

@@ -46,7 +46,7 @@ STONE_PREFIX = "stone:"
 #: side-wall planes this many dx outside the tank's width [-].
 SIDE_GAP = 0.05
 #: bump when the seating changes what it produces for the same input.
-SEAT_FORMAT = 1
+SEAT_FORMAT = 2
 
 
 def is_stone(name: str) -> bool:
@@ -74,6 +74,8 @@ class RunStones:
     key: str
     record: dict[str, Any]
     seat: dict[str, Any] | None = None
+    pores: Any = None  # sph_core.porous.PorousZones of the mound ('unresolved'), or None
+    pore_record: dict[str, Any] | None = None  # its porosity, D_n50 and coefficients
 
     @property
     def count(self) -> int:
@@ -98,11 +100,18 @@ class RunStones:
         return pos, np.repeat(self.volume / k, k)
 
     def outside(self, points: np.ndarray, pad: float) -> np.ndarray:
-        """True for the points (3, n) farther than ``pad`` from every stone sphere's surface."""
+        """True for the points (3, n) farther than ``pad`` from every stone sphere's surface;
+        with a pore zone, the stones whose centre is in it do not count (the fluid fills the
+        pores there)."""
         from scipy.spatial import cKDTree
 
-        c = self.sphere_center.reshape(-1, 3)
-        r = self.sphere_radius.ravel() + pad
+        c = self.sphere_center
+        r = self.sphere_radius + pad
+        if self.pores is not None:
+            out = self.pores.membership(np.ascontiguousarray(c.mean(axis=1).T)) < 0
+            c, r = c[out], r[out]
+        c = c.reshape(-1, 3)
+        r = r.ravel()
         keep = np.ones(points.shape[1], dtype=bool)
         if points.shape[1] == 0 or len(c) == 0:
             return keep
@@ -166,6 +175,43 @@ def _seat_key(stones: RunStones, pts: np.ndarray, dx: float, density: float, cfg
     return h.hexdigest()[:16]
 
 
+def levelling_layer(scn) -> tuple[np.ndarray, np.ndarray] | None:
+    """Sphere centres (k, 3) and radii (k,) of the crest's levelling layer [m], or None.
+
+    ``structure.mound.levelling_layer_m`` = t > 0: one layer of spheres of diameter t on a square
+    lattice of pitch about t over the crest (its width along x, the flume's width), resting on the
+    crest plane (``level_crest``: no stone top above it), top at crest + t: the flat seat a
+    levelled crest gives a caisson (crushed stone levelled by divers, MLIT 2011).
+    """
+    from pipelines.mound import resolve_crest_x
+
+    cfg = scn.structure.mound
+    t = cfg.levelling_layer_m
+    if t <= 0:
+        return None
+    lo, hi = scn.tank.lower_m, scn.tank.upper_m
+    crest_x = resolve_crest_x(cfg, scn.structure)
+    nx = max(1, round(cfg.crest_width_m / t))
+    ny = max(1, round((hi[1] - lo[1]) / t))
+    xs = crest_x - 0.5 * cfg.crest_width_m + (np.arange(nx) + 0.5) * cfg.crest_width_m / nx
+    ys = lo[1] + (np.arange(ny) + 0.5) * (hi[1] - lo[1]) / ny
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    z = lo[2] + cfg.crest_height_m + 0.5 * t
+    centers = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, z)], axis=1)
+    return centers, np.full(gx.size, 0.5 * t)
+
+
+def add_levelling_layer(dem, scn) -> int | None:
+    """The levelling layer as one fixed DEM clump (the stones' elasticity); its body index."""
+    layer = levelling_layer(scn)
+    if layer is None:
+        return None
+    cfg = scn.structure.mound
+    return dem.add_clump(layer[0], layer[1], density=cfg.density_kg_m3, motion="fixed",
+                         youngs_modulus=cfg.youngs_modulus_pa, poisson_ratio=cfg.poisson_ratio,
+                         name="levelling layer")
+
+
 def seat_caisson(scn, stones: RunStones, pts: np.ndarray, dx: float, density: float, cfg,
                  prepared_dir: Path | None = None) -> tuple[RunStones, np.ndarray, dict]:
     """Lower a free caisson (its solid particle centres ``pts`` (3, n)) onto the stones and let
@@ -183,6 +229,7 @@ def seat_caisson(scn, stones: RunStones, pts: np.ndarray, dx: float, density: fl
     from coupling import rigid_clump_from_particles
     from dem_stage import DemSystem
     from dem_stage.system import quaternion_to_matrix
+    from pipelines.mound import settle
     from pipelines.output import atomic_write_bytes, atomic_write_json
     from pipelines.prepare import DEFAULT_DIR
 
@@ -205,6 +252,9 @@ def seat_caisson(scn, stones: RunStones, pts: np.ndarray, dx: float, density: fl
     x_lo, x_hi = pts[0].min() - 0.5 * dx, pts[0].max() + 0.5 * dx
     under = (c[:, 0] + r > x_lo) & (c[:, 0] - r < x_hi)
     top = float(np.max(c[under, 2] + r[under])) if np.any(under) else scn.tank.lower_m[2]
+    layer = levelling_layer(scn)
+    if layer is not None:
+        top = max(top, float(np.max(layer[0][:, 2] + layer[1])))
     drop = top + 1.0e-3 - (float(pts[2].min()) - 0.5 * dx)
     start_pts = pts.copy()
     start_pts[2] += drop
@@ -213,6 +263,7 @@ def seat_caisson(scn, stones: RunStones, pts: np.ndarray, dx: float, density: fl
     dem.add_plane([0.0, 0.0, tank_lo[2]], [0.0, 0.0, 1.0], name="floor")
     add_side_planes(dem, tank_lo, tank_hi, dx)
     add_stones(dem, stones)
+    add_levelling_layer(dem, scn)
     k = rigid_clump_from_particles(dem, start_pts, dx, 3, density, name="caisson",
                                    youngs_modulus=cfg.youngs_modulus_pa)
     dem.finalize()
@@ -222,17 +273,7 @@ def seat_caisson(scn, stones: RunStones, pts: np.ndarray, dx: float, density: fl
     ratio = mcfg.settle_energy_ratio
     e_limit = ratio * mass * g * mcfg.d50
     v_limit = math.sqrt(2.0 * ratio * g * mcfg.d50)
-    t, chunk, ok = 0.0, 0.02, False
-    ke = speed = math.inf
-    while t < mcfg.max_settle_time_s - 1e-12:
-        dem.advance(chunk)
-        t += chunk
-        ke = float(dem.kinetic_energy())
-        v = dem.host("velocity")
-        speed = float(np.sqrt(np.max(np.sum(v * v, axis=1))))
-        if t >= 0.2 - 1e-12 and ke < e_limit and speed < v_limit:
-            ok = True
-            break
+    t, ke, speed, ok = settle(dem, e_limit, v_limit, mcfg.max_settle_time_s, 0.2, 0.02)
     com = dem.host("body_position")[k].copy()
     rot = quaternion_to_matrix(dem.host("body_quaternion")[k]) @ quaternion_to_matrix(q0).T
     seated_pts = rot @ (start_pts - com0[:, None]) + com[:, None]
@@ -240,7 +281,8 @@ def seat_caisson(scn, stones: RunStones, pts: np.ndarray, dx: float, density: fl
     sphere_pos = np.array(dem.host("position")[:n]).reshape(stones.sphere_center.shape)
     tilt = math.degrees(math.atan2(rot[0, 2], rot[2, 2]))
     record = {"key": key, "mound_key": stones.key, "drop_m": drop, "settled": ok,
-              "time_s": t, "kinetic_energy_j": ke, "max_speed_m_s": speed,
+              "time_s": t, "levelling_layer_m": mcfg.levelling_layer_m,
+              "kinetic_energy_j": ke, "max_speed_m_s": speed,
               "settlement_m": float(com0[2] - com[2]), "tilt_deg": tilt,
               "caisson_mass_kg": mass, "sub_steps": int(dem.steps),
               "wall_time_s": time.perf_counter() - start}
@@ -285,6 +327,11 @@ def stones_for_case(scn, pieces: list, dx: float, cfg) -> tuple[RunStones, list]
             center = center + (seated.mean(axis=1) - pts.mean(axis=1))
             pts = seated
         out.append((b, pts, center, half))
+    stones.pores, porosity, d_n50 = pore_zone(scn, stones)
+    if stones.pores is not None:
+        a, b = stones.pores.coef[0]
+        stones.pore_record = {"porosity": porosity, "d_n50_m": d_n50, "linear_1_s": float(a),
+                              "quadratic_1_m": float(b)}
     return stones, out
 
 
@@ -340,3 +387,179 @@ def reseat(system, stones: RunStones, scn, min_time: float = 0.2) -> dict[str, f
     if stones.seat is not None:
         stones.seat.update(out)
     return out
+
+
+# ---------------------------------------------------------------------------- water in the pores
+def pore_zone(scn, stones: RunStones):
+    """The mound's cross-section as a porous zone (``structure.mound.pore_flow = 'unresolved'``).
+
+    Porosity: the settled stones' own, measured over the trapezoid (``porosity_trapezoid`` of the
+    prepared file: the region the zone covers, wall layers included). Coefficients: van Gent
+    (1995) ``pore_linear_coefficient`` / ``pore_quadratic_coefficient`` with D = D_n50, the
+    median stone's nominal diameter (V50)^(1/3), in ``fluid_math.porous_drag_coefficients``.
+
+    Returns:
+        (``sph_core.porous.PorousZones`` of one zone, porosity [-], D_n50 [m]); (None, nan, nan)
+        with ``pore_flow = 'none'``.
+    """
+    from pipelines.mound import profile_vertices, resolve_crest_x
+    from sph_core.fluid_math import porous_drag_coefficients
+    from sph_core.porous import UNBOUNDED, PorousZone, PorousZones
+
+    cfg = scn.structure.mound
+    if cfg.pore_flow != "unresolved":
+        return None, math.nan, math.nan
+    ver = profile_vertices(cfg, resolve_crest_x(cfg, scn.structure))
+    lo, hi = list(scn.tank.lower_m), list(scn.tank.upper_m)
+    floor = lo[2]
+    lower = [float(ver[0, 0]), lo[1], floor]
+    upper = [float(ver[-1, 0]), hi[1], floor + float(ver[:, 1].max())]
+    if scn.tank.periodic and scn.tank.periodic[1]:
+        lower[1], upper[1] = -UNBOUNDED, UNBOUNDED
+    porosity = float(stones.record["porosity_trapezoid"])
+    d_n50 = float(np.median(stones.volume)) ** (1.0 / 3.0)
+    a, b = porous_drag_coefficients(porosity, d_n50, scn.sph.kinematic_viscosity_m2_s,
+                                    cfg.pore_linear_coefficient, cfg.pore_quadratic_coefficient)
+    profile = tuple((float(x), floor + float(z)) for x, z in ver)
+    zone = PorousZone(tuple(lower), tuple(upper), a, b, profile, "mound pores")
+    return PorousZones([zone], 3), porosity, d_n50
+
+
+def reaction_forces(impulse: np.ndarray, dt: float, volume: np.ndarray,
+                    inside: np.ndarray) -> np.ndarray:
+    """The drag's reaction on the stones in the zone, shared by stone volume, (m, 3) [N].
+
+    F_k = -(J / dt) V_k / sum_inside V, J the momentum the drag gave the fluid in the step
+    (``PorousZones.apply_with_impulse``), so that sum_k F_k dt = -J: fluid and stones exchange
+    the drag's momentum exactly (to round-off). Zero when no stone is inside.
+
+    Args:
+        impulse: J (3,) [kg m/s]; dt: step [s]; volume: (m,) stone volumes [m^3];
+        inside: (m,) bool, the stones whose centre is in the zone.
+    """
+    share = np.where(inside, volume, 0.0)
+    total = float(share.sum())
+    if total <= 0.0:
+        return np.zeros((len(volume), 3))
+    return np.outer(share / total, -np.asarray(impulse, dtype=np.float64) / dt)
+
+
+class MoundPores:
+    """Unresolved two-way coupling of the pore water and the mound's stones (issue 19, item 2).
+
+    Set as the fluid system's ``porous_zones`` (``FluidSystem.step`` calls ``apply`` after the
+    kick) and as a ``CoupledSystem.dem_force_hooks`` entry (``add_forces``, before the DEM
+    advances). Per step:
+
+    1. the stones whose centre of mass is in the zone are "inside";
+    2. the fluid particles in the zone get the implicit Darcy-Forchheimer drag
+       (``sph_core.porous``), and the momentum J it took from them goes, as the force -J / dt
+       shared by stone volume, to the stones inside (``reaction_forces``);
+    3. each stone inside gets the static buoyancy rho0 g V phi, phi the SPH fluid volume fraction
+       at its centre clipped to [0, 1] (1 under water, 0 dry);
+    4. the solid particles of the stones inside get volume 0 for the next step: the SPH does not
+       see them (no pressure, viscous or velocity-correction term, no solid force), so the drag
+       is their only dynamic fluid force; stones outside keep the direct SPH-DEM coupling.
+
+    Why the drag alone and no -V grad p on the stones: the Ergun/van Gent coefficients give the
+    whole dynamic pressure drop of the flow through the bed (-dp/dx = rho (a q + b |q| q)), and
+    in steady seepage all of it is carried by the skeleton; adding -V grad p_dynamic would count
+    the stones' share (1 - n) of it twice. The static part is the buoyancy of 3. Its reaction on
+    the water is the weight of the fluid particles filling the stones' volume (the particles fill
+    the whole zone at rho0: rho0 g (1 - n) V_zone more water weight than the real pores hold),
+    so the floor carries water + stones as in reality.
+
+    The membership of a stone and its volume switch lag one step (they are set from the state at
+    the hook). CPU backend only (host arrays).
+
+    References:
+        Robinson, Ramaioli & Luding (2014), Int. J. Multiphase Flow 59, 121-134,
+        doi:10.1016/j.ijmultiphaseflow.2013.11.003 (unresolved SPH-DEM: drag and its reaction
+        between the fluid particles and the DEM particles they hold).
+        van Gent (1995), Coastal Eng., doi:10.1016/0378-3839(95)00031-5.
+    """
+
+    def __init__(self, coupled, stones: RunStones, scn) -> None:
+        from pipelines.errors import ScenarioError
+
+        if coupled.backend != "cpu":
+            raise ScenarioError("structure.mound.pore_flow: 'unresolved' runs on the CPU "
+                                f"backend only, got {coupled.backend!r}; expected --backend cpu "
+                                "or pore_flow = 'none'")
+        self.zones = stones.pores
+        self.dem = coupled.dem
+        fs = coupled.sph
+        self.other = fs.porous_zones  # any [[porous_zone]] of the scenario
+        names = [b.name for b in coupled.bodies]
+        self.stone_body = np.array([k for k, n in enumerate(names) if is_stone(n)],
+                                   dtype=np.int64)
+        self.stone_dem = np.array([coupled.bodies[k].dem_body for k in self.stone_body],
+                                  dtype=np.int64)
+        self.volume = stones.volume.copy()
+        k = stones.spheres_per_stone
+        body_id = self.dem.host("body_id")
+        self.spheres = np.stack([np.flatnonzero(body_id == b) for b in self.stone_dem])
+        assert self.spheres.shape == (stones.count, k)
+        self.particle_volume = np.full(len(names), -1.0)
+        self.particle_volume[self.stone_body] = stones.volume / k
+        g = np.asarray(fs.params.gravity, dtype=np.float64)
+        self.weight_of_water = -fs.params.rho0 * g  # (3,) buoyancy per unit submerged volume
+        self.inside = np.zeros(stones.count, dtype=bool)
+        self.impulse = np.zeros(3)
+        self.reaction = np.zeros((stones.count, 3))
+        self.buoyancy = np.zeros((stones.count, 3))
+        fs.porous_zones = self
+        coupled.dem_force_hooks.append(self.add_forces)
+        self._membership()
+        self._set_volumes(coupled.sph.solids)
+
+    def _membership(self) -> None:
+        com = np.ascontiguousarray(self.dem.host("body_position")[self.stone_dem].T)
+        self.inside = self.zones.membership(com) >= 0
+
+    def _set_volumes(self, solids) -> None:
+        tag = solids.tag
+        stone = (tag >= 0) & (self.particle_volume[np.maximum(tag, 0)] >= 0.0)
+        hidden = np.zeros(len(self.particle_volume), dtype=bool)
+        hidden[self.stone_body] = self.inside
+        t = tag[stone]
+        solids.volume[stone] = np.where(hidden[t], 0.0, self.particle_volume[t])
+
+    def apply(self, system, dt: float) -> None:
+        """Drag on the pore water and the stones' share of its reaction and buoyancy (the
+        ``FluidSystem.step`` porous-zone call, after the kick; ``system`` is the FluidSystem)."""
+        if self.other is not None:
+            self.other.apply(system, dt)
+        self._membership()
+        self.impulse = self.zones.apply_with_impulse(system, dt)
+        self.reaction = reaction_forces(self.impulse, dt, self.volume, self.inside)
+        self.buoyancy[:] = 0.0
+        idx = np.flatnonzero(self.inside)
+        if idx.size:
+            k = system.kernels
+            f = system.fluid
+            p = system.params
+            pts = np.ascontiguousarray(self.dem.host("body_position")[self.stone_dem[idx]].T)
+            pressure = np.zeros(idx.size)
+            fraction = np.zeros(idx.size)
+            k.interpolate_fields(pts, f.position, f.density, f.pressure, f.mass,
+                                 system.fluid_cells.cell_start, *system.grid_args, p.h,
+                                 system.norm, pressure, fraction)
+            phi = np.clip(fraction, 0.0, 1.0)
+            self.buoyancy[idx] = np.outer(self.volume[idx] * phi, self.weight_of_water)
+
+    def add_forces(self, coupled, dt: float) -> None:
+        """Add the reaction and buoyancy to the stones' DEM spheres (a ``dem_force_hooks``
+        entry) and hide the stones inside from the SPH for the next step."""
+        k = self.spheres.shape[1]
+        per_sphere = (self.reaction + self.buoyancy) / k
+        ext = self.dem.external_force
+        ext[self.spheres.ravel()] += np.repeat(per_sphere, k, axis=0)
+        self._set_volumes(coupled.sph.solids)
+
+
+def attach_pores(coupled, stones: RunStones, scn) -> MoundPores | None:
+    """The pore coupling of ``stones`` on ``coupled`` (None with ``pore_flow = 'none'``)."""
+    if stones.pores is None:
+        return None
+    return MoundPores(coupled, stones, scn)

@@ -58,6 +58,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from sph_core import fluid_math
@@ -133,11 +134,33 @@ class PorousZones:
         system.kernels.apply_porous_drag(f.position, f.velocity, f.tag, box, profile, vertices,
                                          coef, self.vertical, dt)
 
+    def apply_with_impulse(self, system, dt: float) -> np.ndarray:
+        """``apply``, returning the momentum the drag gave the fluid, sum_i m_i (v_i - v*_i) (3,)
+        [kg m/s] (negative along the flow): the reaction the stones of a two-way zone take
+        (``pipelines.mound_coupling.MoundPores``). Host sums in particle order (numpy's
+        pairwise sum): the same bits at any thread count."""
+        f = system.fluid
+        k = system.kernels
+        before = np.array(k.to_host(f.velocity), dtype=np.float64, copy=True)
+        self.apply(system, dt)
+        after = np.asarray(k.to_host(f.velocity), dtype=np.float64)
+        mass = np.asarray(k.to_host(f.mass), dtype=np.float64)
+        return ((after - before) * mass).sum(axis=1)
+
     def membership(self, position: np.ndarray) -> np.ndarray:
-        """(n,) index of the zone holding each host point (3, n) [m], -1 outside (plain Python)."""
+        """(n,) index of the zone holding each host point (3, n) [m], -1 outside."""
         out = np.empty(position.shape[1], dtype=np.int64)
-        for i in range(position.shape[1]):
-            out[i] = fluid_math.porous_zone_index(
-                float(position[0, i]), float(position[1, i]), float(position[2, i]), self.box,
-                self.profile, self.vertices, self.vertical)
+        zone_membership(np.ascontiguousarray(position, dtype=np.float64), self.box, self.profile,
+                        self.vertices, self.vertical, out)
         return out
+
+
+_zone_index = numba.njit(inline="always", cache=True)(fluid_math.porous_zone_index)
+
+
+@numba.njit(cache=True)
+def zone_membership(position, zone_box, zone_profile, zone_vertices, vertical, out):
+    """out[i] = ``fluid_math.porous_zone_index`` of the host point position[:, i] (3, n) [m]."""
+    for i in range(position.shape[1]):
+        out[i] = _zone_index(position[0, i], position[1, i], position[2, i], zone_box,
+                             zone_profile, zone_vertices, vertical)

@@ -142,3 +142,52 @@ def test_heel_of_a_tilted_box():
     expect = rot @ (np.array([2.0, 0.8, 0.0]) - center) + np.array([8.0, 0.8, 1.1])
     assert np.allclose(heel, expect, atol=1e-12)
     assert face == pytest.approx((rot @ np.array([1.0, 0.0, 0.0]))[0] + 8.0, abs=1e-12)
+
+
+def test_pore_water_stays_in_the_zone_stones_outside_still_remove_it():
+    """With a pore zone (``pore_flow = 'unresolved'``) fluid is kept around the stones whose
+    centre is in the zone (it fills their pores) and removed around the others as before."""
+    from sph_core.porous import PorousZone, PorousZones
+
+    st = _two_stones()
+    st.pores = PorousZones([PorousZone((-0.5, -1.0, -1.0), (0.5, 1.0, 1.0), 1.0, 1.0)], 3)
+    pts = np.array([[0.05, 1.0, 0.3], [0.0, 0.05, 0.0], [0.0, 0.0, 0.0]])  # (3, 3): near each
+    assert list(st.outside(pts, 0.05)) == [True, False, True]
+
+
+def test_drag_pair_exchanges_momentum_exactly():
+    """The drag on the pore water (``PorousZones.apply_with_impulse``) and its reaction on the
+    stones inside (``reaction_forces``): fluid momentum change + stone impulse = 0 to 1e-12 of
+    the exchanged momentum, the shares in proportion to the stone volumes, none outside."""
+    from types import SimpleNamespace
+
+    from pipelines.mound_coupling import reaction_forces
+    from sph_core.backends import cpu
+    from sph_core.porous import PorousZone, PorousZones
+
+    rng = np.random.default_rng(7)
+    n = 400
+    zones = PorousZones([PorousZone((0.0, 0.0, 0.0), (1.0, 1.0, 1.0), 3.0, 40.0, profile=(
+        (0.0, 0.0), (0.4, 0.8), (0.6, 0.8), (1.0, 0.0)))], 3)
+    fluid = SimpleNamespace(position=rng.uniform(-0.2, 1.2, (3, n)),
+                            velocity=rng.normal(0.0, 1.0, (3, n)),
+                            mass=rng.uniform(7.0, 9.0, n), tag=np.zeros(n, dtype=np.int64))
+    system = SimpleNamespace(fluid=fluid, kernels=cpu, dtype=np.float64)
+    dt = 2.0e-3
+    p0 = (fluid.velocity * fluid.mass).sum(axis=1)
+    impulse = zones.apply_with_impulse(system, dt)
+    p1 = (fluid.velocity * fluid.mass).sum(axis=1)
+    scale = float(np.abs(impulse).max())
+    assert scale > 1.0  # the drag acted
+    np.testing.assert_allclose(p1 - p0, impulse, rtol=0, atol=1e-12 * scale)
+    volume = rng.uniform(0.01, 0.02, 30)
+    inside = rng.random(30) < 0.6
+    force = reaction_forces(impulse, dt, volume, inside)
+    np.testing.assert_allclose((p1 - p0) + force.sum(axis=0) * dt, 0.0, rtol=0,
+                               atol=1e-12 * scale)
+    assert np.all(force[~inside] == 0.0)
+    k = np.flatnonzero(inside)
+    per_volume = force[k] / volume[k, None]
+    np.testing.assert_allclose(per_volume, np.broadcast_to(per_volume[0], per_volume.shape),
+                               rtol=0, atol=1e-13 * float(np.abs(per_volume).max()))
+    assert np.all(reaction_forces(impulse, dt, volume, np.zeros(30, bool)) == 0.0)

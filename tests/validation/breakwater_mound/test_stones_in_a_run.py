@@ -2,7 +2,8 @@
 
 Issue 19, acceptance 4. ``breakwater-mound-safe`` with still water 0.5 m deep past the gate, so
 that the fluid lattice starts in and around the mound's pores, run for ``STEPS`` coupled steps
-with 1 and with 2 numba threads. ``slow``: the build prepares the mound (or reuses it from
+with 1 and with 2 numba threads. "No fluid inside a stone" holds for the stones the SPH resolves
+(centre outside the mound's pore zone); the pore water fills the others by design (item 2). ``slow``: the build prepares the mound (or reuses it from
 ``runs/prepared``), seats the caisson and rests the run's DEM, and loads the FEM model.
 """
 
@@ -18,16 +19,23 @@ SETS = ["tsunami.still_water_m=0.5", "time.probe_interval_s=0.001", "time.output
 
 
 def _stone_state(system):
-    """(stone masses, stone sphere centres (n, 3), radii (n,)) of the run's DEM."""
+    """(stone masses, centres (n, 3) and radii (n,) of the spheres of the stones the SPH resolves)
+    of the run's DEM: with ``pore_flow = 'unresolved'`` the stones whose centre is in the mound's
+    pore zone are not solids of the SPH (the pore water fills them), the others are."""
     dem = system.dem
     ks = np.array([b.dem_body for b in system.bodies if is_stone(b.name)])
-    spheres = np.flatnonzero(np.isin(dem.host("body_id"), ks))
+    pores = system.sph.porous_zones
+    resolved = ks if pores is None else ks[~pores.inside]
+    spheres = np.flatnonzero(np.isin(dem.host("body_id"), resolved))
     return (dem.host("body_mass")[ks].copy(), dem.host("position")[spheres].copy(),
             dem.host("radius")[spheres].copy())
 
 
 def _closest(fluid: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> float:
-    """Smallest (distance to a sphere centre) - (its radius) over the fluid particles [m]."""
+    """Smallest (distance to a sphere centre) - (its radius) over the fluid particles [m]
+    (inf without spheres)."""
+    if len(radii) == 0:
+        return float("inf")
     d = np.linalg.norm(fluid.T[:, None, :] - centers[None], axis=2) - radii[None]
     return float(d.min())
 
@@ -63,7 +71,8 @@ def test_stones_keep_mass_and_stay_dry_inside_and_threads_agree(tmp_path, record
         assert gap1 > -0.25 * dx, "a fluid particle is deeper than dx/4 inside a stone"
         assert np.array_equal(mass1, mass0) and np.all(np.isfinite(c1))
         out[threads] = ((tmp_path / f"t{threads}" / "probes.csv").read_bytes(),
-                        run.system.host("fluid", "position").copy(), c1)
+                        run.system.host("fluid", "position").copy(),
+                        run.system.dem.host("position").copy())
         record_validation("breakwater_mound", f"closest fluid inside a stone [dx], {threads} thr",
                           -gap1 / dx, 0.0, 0.25, error="value")
     assert out[1][0] == out[2][0], "probes.csv differs between 1 and 2 threads"
