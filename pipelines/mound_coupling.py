@@ -10,16 +10,28 @@ to that sphere in the DEM.
 
 The fluid-side volume of a stone's particles is the stone's volume (V / k for each of its k
 spheres), so the buoyancy the SPH boundary gives a submerged stone refers to its true volume
-whatever its size against dx. The pores are resolved only where the stones span about three
-particle spacings (issue 19 item 2); stones of 1-2 dx (the built-in cases) make the mound a
-rough, nearly impermeable, movable bed.
+whatever its size against dx. No fluid particle starts inside such a stone: fluid within dx/2
+of its spheres' surfaces is removed when the case is built, as for the bodies. Stone mass is the
+prepared file's, body by body.
 
-No fluid particle starts inside a stone: fluid within dx/2 of a stone sphere's surface is removed
-when the case is built, as for the bodies. Stone mass is the prepared file's, body by body.
+Water through the rubble (issue 19 item 2), the decision: **unresolved two-way coupling**
+(``structure.mound.pore_flow = 'unresolved'``, the built-in cases), not resolved pores. Resolving
+the pores needs stones of >= 3 dx (pore throats of ~0.4 d must hold a particle or two): at the
+built-ins' dx = 0.2 m that is 0.6 m stones in a 0.7 m high mound, one stone high; keeping the
+0.3 m stones means dx = 0.1 m, 8x the particles and 2x the steps. The stones of 1.5 dx are
+therefore below the resolution, as in CFD-DEM of breakwater mounds, and ``MoundPores`` couples
+them to the fluid through the volume-averaged (Darcy-Forchheimer) equations of
+``sph_core.porous``: the fluid fills the mound's cross-section, the stones inside drag it with
+the van Gent (1995) law on their D_n50 at their local porosity, and the opposite force goes to
+the stones near each fluid particle, with their static buoyancy; those stones are
+hidden from the SPH (no double counting). A stone pushed out of the mound's shape is resolved
+again (direct coupling). ``pore_flow = 'none'`` keeps every stone a solid of the SPH: a rough,
+nearly impermeable bed.
 
 A ``[structure]`` caisson with ``motion = "free"`` on such a mound is first seated on the stones
 (``seat_caisson``): a DEM-only run (stones and caisson, the run's contact model) lowers it from
-just above the highest stone under its footprint until both are at rest; the run starts from that
+just above the highest stone (or levelling layer, ``levelling_layer``) under its footprint until
+both are at rest; the run starts from that
 state (stones and caisson moved to it), so t = 0 is the caisson resting under its weight. The
 seated state is cached beside the prepared mound, keyed by the mound key, the caisson and contact.
 
@@ -41,6 +53,11 @@ from typing import Any
 
 import numpy as np
 
+#: the pore drag's local porosity 1 - sum_k V_k W_ik is clipped below at this (kernel noise
+#: in a packing denser than random close packing, 0.36) ...
+MIN_POROSITY = 0.25
+#: ... and no drag where it is above this (no stone near the particle).
+MAX_POROSITY = 0.95
 #: prefix of the body names of stones (``BodySpec.name`` = "stone:<index>").
 STONE_PREFIX = "stone:"
 #: side-wall planes this many dx outside the tank's width [-].
@@ -425,25 +442,6 @@ def pore_zone(scn, stones: RunStones):
     return PorousZones([zone], 3), porosity, d_n50
 
 
-def reaction_forces(impulse: np.ndarray, dt: float, volume: np.ndarray,
-                    inside: np.ndarray) -> np.ndarray:
-    """The drag's reaction on the stones in the zone, shared by stone volume, (m, 3) [N].
-
-    F_k = -(J / dt) V_k / sum_inside V, J the momentum the drag gave the fluid in the step
-    (``PorousZones.apply_with_impulse``), so that sum_k F_k dt = -J: fluid and stones exchange
-    the drag's momentum exactly (to round-off). Zero when no stone is inside.
-
-    Args:
-        impulse: J (3,) [kg m/s]; dt: step [s]; volume: (m,) stone volumes [m^3];
-        inside: (m,) bool, the stones whose centre is in the zone.
-    """
-    share = np.where(inside, volume, 0.0)
-    total = float(share.sum())
-    if total <= 0.0:
-        return np.zeros((len(volume), 3))
-    return np.outer(share / total, -np.asarray(impulse, dtype=np.float64) / dt)
-
-
 class MoundPores:
     """Unresolved two-way coupling of the pore water and the mound's stones (issue 19, item 2).
 
@@ -452,9 +450,13 @@ class MoundPores:
     advances). Per step:
 
     1. the stones whose centre of mass is in the zone are "inside";
-    2. the fluid particles in the zone get the implicit Darcy-Forchheimer drag
-       (``sph_core.porous``), and the momentum J it took from them goes, as the force -J / dt
-       shared by stone volume, to the stones inside (``reaction_forces``);
+    2. every fluid particle in the zone gets the implicit Darcy-Forchheimer drag relative to the
+       stones inside its kernel support, with the local porosity 1 - sum_k V_k W_ik of those
+       stones and the van Gent coefficients on D_n50, and the momentum it lost goes to those
+       stones in the shares V_k W_ik / sum V W (``sph_core.porous.apply_drag_with_stones``): the
+       drag acts where the water moves through the stones and pushes the stones it moves
+       through (a zone-wide share would slide the whole mound under a surface flow), and is
+       Galilean-invariant (stones carried with the water are not dragged on);
     3. each stone inside gets the static buoyancy rho0 g V phi, phi the SPH fluid volume fraction
        at its centre clipped to [0, 1] (1 under water, 0 dry);
     4. the solid particles of the stones inside get volume 0 for the next step: the SPH does not
@@ -469,7 +471,8 @@ class MoundPores:
     the whole zone at rho0: rho0 g (1 - n) V_zone more water weight than the real pores hold),
     so the floor carries water + stones as in reality.
 
-    The membership of a stone and its volume switch lag one step (they are set from the state at
+    The zone's porosity of the prepared file (``pore_record``) is reported; the drag uses the
+    local one of the same stones. The membership of a stone and its volume switch lag one step (they are set from the state at
     the hook). CPU backend only (host arrays).
 
     References:
@@ -487,6 +490,12 @@ class MoundPores:
                                 f"backend only, got {coupled.backend!r}; expected --backend cpu "
                                 "or pore_flow = 'none'")
         self.zones = stones.pores
+        cfg = scn.structure.mound
+        self.diameter = float(stones.pore_record["d_n50_m"])
+        self.nu = scn.sph.kinematic_viscosity_m2_s
+        self.linear = cfg.pore_linear_coefficient
+        self.quadratic = cfg.pore_quadratic_coefficient
+        self.y_range = (scn.tank.lower_m[1], scn.tank.upper_m[1])
         self.dem = coupled.dem
         fs = coupled.sph
         self.other = fs.porous_zones  # any [[porous_zone]] of the scenario
@@ -526,27 +535,47 @@ class MoundPores:
         solids.volume[stone] = np.where(hidden[t], 0.0, self.particle_volume[t])
 
     def apply(self, system, dt: float) -> None:
-        """Drag on the pore water and the stones' share of its reaction and buoyancy (the
+        """Drag between the pore water and the stones inside, and the stones' buoyancy (the
         ``FluidSystem.step`` porous-zone call, after the kick; ``system`` is the FluidSystem)."""
+        from sph_core.porous import apply_drag_with_stones, bin_stones
+
         if self.other is not None:
             self.other.apply(system, dt)
         self._membership()
-        self.impulse = self.zones.apply_with_impulse(system, dt)
-        self.reaction = reaction_forces(self.impulse, dt, self.volume, self.inside)
+        self.reaction[:] = 0.0
         self.buoyancy[:] = 0.0
+        self.impulse = np.zeros(3)
         idx = np.flatnonzero(self.inside)
-        if idx.size:
-            k = system.kernels
-            f = system.fluid
-            p = system.params
-            pts = np.ascontiguousarray(self.dem.host("body_position")[self.stone_dem[idx]].T)
-            pressure = np.zeros(idx.size)
-            fraction = np.zeros(idx.size)
-            k.interpolate_fields(pts, f.position, f.density, f.pressure, f.mass,
-                                 system.fluid_cells.cell_start, *system.grid_args, p.h,
-                                 system.norm, pressure, fraction)
-            phi = np.clip(fraction, 0.0, 1.0)
-            self.buoyancy[idx] = np.outer(self.volume[idx] * phi, self.weight_of_water)
+        if idx.size == 0:
+            return
+        f = system.fluid
+        p = system.params
+        z = self.zones
+        dem_k = self.stone_dem[idx]
+        pos = np.ascontiguousarray(self.dem.host("body_position")[dem_k])
+        vel = np.ascontiguousarray(self.dem.host("body_velocity")[dem_k])
+        vol = np.ascontiguousarray(self.volume[idx])
+        support = 2.0 * p.h
+        _, _, _, periodic, box_len = system.grid_args
+        periodic_y = bool(periodic[1])
+        y_range = self.y_range
+        start, order, lo, size, n = bin_stones(pos, support, (z.box[0, 0], z.box[0, 3]),
+                                               y_range, periodic_y)
+        force = np.zeros((idx.size, 3))
+        self.impulse = apply_drag_with_stones(
+            f.position, f.velocity, f.mass, f.tag, z.box, z.profile, z.vertices, z.vertical,
+            pos, vel, vol, start, order, lo, size, n,
+            float(box_len[1]) if periodic_y else 0.0, p.h, system.norm, self.diameter, self.nu,
+            self.linear, self.quadratic, MIN_POROSITY, MAX_POROSITY, dt, force)
+        self.reaction[idx] = force
+        k = system.kernels
+        pressure = np.zeros(idx.size)
+        fraction = np.zeros(idx.size)
+        k.interpolate_fields(np.ascontiguousarray(pos.T), f.position, f.density, f.pressure,
+                             f.mass, system.fluid_cells.cell_start, *system.grid_args, p.h,
+                             system.norm, pressure, fraction)
+        phi = np.clip(fraction, 0.0, 1.0)
+        self.buoyancy[idx] = np.outer(vol * phi, self.weight_of_water)
 
     def add_forces(self, coupled, dt: float) -> None:
         """Add the reaction and buoyancy to the stones' DEM spheres (a ``dem_force_hooks``

@@ -61,7 +61,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from sph_core import fluid_math
+from sph_core import fluid_math, kernel_math
 
 #: bound standing for "no limit" along an axis a zone does not cut (2-D z); float32-safe.
 UNBOUNDED = 1.0e30
@@ -134,19 +134,6 @@ class PorousZones:
         system.kernels.apply_porous_drag(f.position, f.velocity, f.tag, box, profile, vertices,
                                          coef, self.vertical, dt)
 
-    def apply_with_impulse(self, system, dt: float) -> np.ndarray:
-        """``apply``, returning the momentum the drag gave the fluid, sum_i m_i (v_i - v*_i) (3,)
-        [kg m/s] (negative along the flow): the reaction the stones of a two-way zone take
-        (``pipelines.mound_coupling.MoundPores``). Host sums in particle order (numpy's
-        pairwise sum): the same bits at any thread count."""
-        f = system.fluid
-        k = system.kernels
-        before = np.array(k.to_host(f.velocity), dtype=np.float64, copy=True)
-        self.apply(system, dt)
-        after = np.asarray(k.to_host(f.velocity), dtype=np.float64)
-        mass = np.asarray(k.to_host(f.mass), dtype=np.float64)
-        return ((after - before) * mass).sum(axis=1)
-
     def membership(self, position: np.ndarray) -> np.ndarray:
         """(n,) index of the zone holding each host point (3, n) [m], -1 outside."""
         out = np.empty(position.shape[1], dtype=np.int64)
@@ -164,3 +151,140 @@ def zone_membership(position, zone_box, zone_profile, zone_vertices, vertical, o
     for i in range(position.shape[1]):
         out[i] = _zone_index(position[0, i], position[1, i], position[2, i], zone_box,
                              zone_profile, zone_vertices, vertical)
+
+
+_kernel_w = numba.njit(inline="always", cache=True)(kernel_math.wendland_c2)
+_drag_velocity = numba.njit(inline="always", cache=True)(fluid_math.porous_drag_velocity)
+_drag_coefficients = numba.njit(inline="always", cache=True)(fluid_math.porous_drag_coefficients)
+
+
+@numba.njit(cache=True)
+def apply_drag_with_stones(f_pos, f_vel, f_mass, f_tag, zone_box, zone_profile, zone_vertices,
+                           vertical, s_pos, s_vel, s_vol, bin_start, bin_stone, bin_lo, bin_size,
+                           bin_n, period_y, h, norm, diameter, nu, linear, quadratic,
+                           min_porosity, max_porosity, dt, s_force):
+    """Darcy-Forchheimer drag between the fluid in a zone and the free stones in it, both ways.
+
+    For a fluid particle i in the zone (``fluid_math.porous_zone_index``), the stones k within
+    the kernel support give the local solid fraction phi_i = sum_k V_k W(r_ik, h) and the local
+    stone velocity v_s = sum_k V_k W_ik v_k / phi_i (unresolved SPH-DEM, Robinson et al. 2014).
+    With the porosity n_i = 1 - phi_i (clipped below at ``min_porosity``; no stone or n_i >=
+    ``max_porosity``: no drag) the coefficients a(n_i), b(n_i) are
+    ``fluid_math.porous_drag_coefficients``, and the velocity relative to the stones is
+    updated implicitly (``fluid_math.porous_drag_velocity``): v = v_s + D(v* - v_s). The momentum
+    the particle lost, m_i (v - v*), goes as a force to its stones in the shares V_k W_ik / phi_i:
+    fluid and stones exchange it exactly (to round-off).
+
+    One serial loop (each fluid particle adds to several stones): the sums run in particle and
+    bin order, the same bits at any thread count.
+
+    Args:
+        f_pos, f_vel: (3, nf) fluid positions [m], velocities [m/s] (updated); f_mass: (nf,) [kg];
+            f_tag: (nf,), a slot with tag != 0 (a mirror ghost) is skipped.
+        zone_box, zone_profile, zone_vertices, vertical: the zone (``PorousZones`` arrays).
+        s_pos, s_vel: (m, 3) stone centres of mass [m] and velocities [m/s]; s_vol: (m,) [m^3].
+        bin_start: (nbx * nby + 1,) CSR offsets of the stones binned in x-y cells of bin_size
+            (>= 2h) from bin_lo (2,); bin_stone: (m,) stone indices; bin_n: (2,) bins in x, y.
+        period_y: the periodic length in y [m] (0: not periodic).
+        h: smoothing length [m]; norm: the 3-D Wendland C2 constant.
+        diameter: D [m]; nu: [m^2/s]; linear, quadratic: A, B [-] (van Gent: alpha, beta).
+        dt: step [s]. s_force: (m, 3) [N], the stones' reaction (added to).
+
+    Returns:
+        (3,) the momentum the drag gave the fluid [kg m/s].
+
+    References:
+        Robinson, Ramaioli & Luding (2014), doi:10.1016/j.ijmultiphaseflow.2013.11.003.
+    """
+    support2 = 4.0 * h * h
+    total = np.zeros(3)
+    nbx, nby = bin_n[0], bin_n[1]
+    count_y = 3 if (period_y <= 0.0 or nby >= 3) else nby
+    for i in range(f_pos.shape[1]):
+        if f_tag[i] != 0:
+            continue
+        x, y, z = f_pos[0, i], f_pos[1, i], f_pos[2, i]
+        if _zone_index(x, y, z, zone_box, zone_profile, zone_vertices, vertical) < 0:
+            continue
+        cx = int(np.floor((x - bin_lo[0]) / bin_size[0]))
+        cy = int(np.floor((y - bin_lo[1]) / bin_size[1]))
+        phi = 0.0
+        vsx = 0.0
+        vsy = 0.0
+        vsz = 0.0
+        for pass_ in range(2):
+            if pass_ == 1:
+                if phi <= 0.0 or 1.0 - phi >= max_porosity:
+                    break
+                n_local = max(1.0 - phi, min_porosity)
+                a, b = _drag_coefficients(n_local, diameter, nu, linear, quadratic)
+                vsx /= phi
+                vsy /= phi
+                vsz /= phi
+                rx, ry, rz = _drag_velocity(f_vel[0, i] - vsx, f_vel[1, i] - vsy,
+                                            f_vel[2, i] - vsz, a, b, dt)
+                m = f_mass[i]
+                dpx = m * (vsx + rx - f_vel[0, i])
+                dpy = m * (vsy + ry - f_vel[1, i])
+                dpz = m * (vsz + rz - f_vel[2, i])
+                f_vel[0, i] = vsx + rx
+                f_vel[1, i] = vsy + ry
+                f_vel[2, i] = vsz + rz
+                total[0] += dpx
+                total[1] += dpy
+                total[2] += dpz
+            for jx in range(max(cx - 1, 0), min(cx + 2, nbx)):
+                for t in range(count_y):
+                    if period_y > 0.0:  # fewer than 3 periodic bins: each once
+                        jy = (cy - 1 + t) % nby if nby >= 3 else t
+                    else:
+                        jy = cy - 1 + t
+                        if jy < 0 or jy >= nby:
+                            continue
+                    cell = jx * nby + jy
+                    for q in range(bin_start[cell], bin_start[cell + 1]):
+                        k = bin_stone[q]
+                        ddx = x - s_pos[k, 0]
+                        ddy = y - s_pos[k, 1]
+                        if period_y > 0.0:
+                            ddy -= period_y * np.floor(ddy / period_y + 0.5)
+                        ddz = z - s_pos[k, 2]
+                        r2 = ddx * ddx + ddy * ddy + ddz * ddz
+                        if r2 >= support2:
+                            continue
+                        w = s_vol[k] * _kernel_w(np.sqrt(r2), h, norm)
+                        if pass_ == 0:
+                            phi += w
+                            vsx += w * s_vel[k, 0]
+                            vsy += w * s_vel[k, 1]
+                            vsz += w * s_vel[k, 2]
+                        else:
+                            share = w / (phi * dt)
+                            s_force[k, 0] -= share * dpx
+                            s_force[k, 1] -= share * dpy
+                            s_force[k, 2] -= share * dpz
+    return total
+
+
+def bin_stones(position: np.ndarray, support: float, x_range: tuple[float, float],
+               y_range: tuple[float, float], periodic_y: bool):
+    """x-y bins of stone centres (m, 3) for ``apply_drag_with_stones`` (cells >= ``support``).
+
+    Returns:
+        (bin_start, bin_stone, bin_lo (2,), bin_size (2,), bin_n (2,)).
+    """
+    lo = np.array([x_range[0] - support, y_range[0]])
+    span = np.array([x_range[1] + support - lo[0], y_range[1] - y_range[0]])
+    n = np.maximum(np.floor(span / support), 1).astype(np.int64)
+    if not periodic_y:  # stones may sit a little outside the y range: room on both sides
+        lo[1] -= support
+        span[1] += 2.0 * support
+        n[1] = max(int(span[1] // support), 1)
+    size = span / n
+    ix = np.clip(np.floor((position[:, 0] - lo[0]) / size[0]).astype(np.int64), 0, n[0] - 1)
+    iy = np.floor((position[:, 1] - lo[1]) / size[1]).astype(np.int64)
+    iy = iy % n[1] if periodic_y else np.clip(iy, 0, n[1] - 1)
+    flat = ix * n[1] + iy
+    order = np.argsort(flat, kind="stable").astype(np.int64)
+    start = np.searchsorted(flat[order], np.arange(n[0] * n[1] + 1)).astype(np.int64)
+    return start, order, lo, size, n

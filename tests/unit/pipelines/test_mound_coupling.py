@@ -156,38 +156,46 @@ def test_pore_water_stays_in_the_zone_stones_outside_still_remove_it():
 
 
 def test_drag_pair_exchanges_momentum_exactly():
-    """The drag on the pore water (``PorousZones.apply_with_impulse``) and its reaction on the
-    stones inside (``reaction_forces``): fluid momentum change + stone impulse = 0 to 1e-12 of
-    the exchanged momentum, the shares in proportion to the stone volumes, none outside."""
-    from types import SimpleNamespace
-
-    from pipelines.mound_coupling import reaction_forces
-    from sph_core.backends import cpu
-    from sph_core.porous import PorousZone, PorousZones
+    """The drag between the pore water and the stones inside (``apply_drag_with_stones``): fluid
+    momentum change + stone impulse = 0 to 1e-12 of the exchanged momentum; water moving with
+    the stones feels none (Galilean invariance); water with no stone in reach feels none."""
+    from sph_core.kernel_math import wendland_c2_norm
+    from sph_core.porous import PorousZone, PorousZones, apply_drag_with_stones, bin_stones
 
     rng = np.random.default_rng(7)
-    n = 400
-    zones = PorousZones([PorousZone((0.0, 0.0, 0.0), (1.0, 1.0, 1.0), 3.0, 40.0, profile=(
-        (0.0, 0.0), (0.4, 0.8), (0.6, 0.8), (1.0, 0.0)))], 3)
-    fluid = SimpleNamespace(position=rng.uniform(-0.2, 1.2, (3, n)),
-                            velocity=rng.normal(0.0, 1.0, (3, n)),
-                            mass=rng.uniform(7.0, 9.0, n), tag=np.zeros(n, dtype=np.int64))
-    system = SimpleNamespace(fluid=fluid, kernels=cpu, dtype=np.float64)
-    dt = 2.0e-3
-    p0 = (fluid.velocity * fluid.mass).sum(axis=1)
-    impulse = zones.apply_with_impulse(system, dt)
-    p1 = (fluid.velocity * fluid.mass).sum(axis=1)
+    n, m, h, dt, width = 600, 40, 0.15, 2.0e-3, 1.0
+    zones = PorousZones([PorousZone((0.0, -1e30, 0.0), (2.0, 1e30, 1.0), 0.0, 0.0, profile=(
+        (0.0, 0.0), (0.8, 0.8), (1.2, 0.8), (2.0, 0.0)))], 3)
+    stones = np.column_stack([rng.uniform(0.2, 1.4, m), rng.uniform(0.0, width, m),
+                              rng.uniform(0.0, 0.5, m)])
+    volume = rng.uniform(0.002, 0.004, m)
+
+    def run(f_vel, s_vel, f_pos):
+        force = np.zeros((m, 3))
+        start, order, lo, size, nb = bin_stones(stones, 2 * h, (0.0, 2.0), (0.0, width), True)
+        impulse = apply_drag_with_stones(
+            f_pos, f_vel, np.full(n, 3.0), np.zeros(n, dtype=np.int64), zones.box,
+            zones.profile, zones.vertices, 2, stones, s_vel, volume, start, order, lo, size, nb,
+            width, h, wendland_c2_norm(3, h), 0.2, 1e-6, 1000.0, 1.1, 0.25, 0.95, dt, force)
+        return impulse, force
+
+    pos = np.vstack([rng.uniform(0.0, 2.0, n), rng.uniform(0.0, width, n), rng.uniform(0, 1, n)])
+    vel = rng.normal(0.0, 1.0, (3, n))
+    s_vel = rng.normal(0.0, 0.1, (m, 3))
+    v0 = vel.copy()
+    impulse, force = run(vel, s_vel, pos)
+    dp = ((vel - v0) * 3.0).sum(axis=1)
     scale = float(np.abs(impulse).max())
-    assert scale > 1.0  # the drag acted
-    np.testing.assert_allclose(p1 - p0, impulse, rtol=0, atol=1e-12 * scale)
-    volume = rng.uniform(0.01, 0.02, 30)
-    inside = rng.random(30) < 0.6
-    force = reaction_forces(impulse, dt, volume, inside)
-    np.testing.assert_allclose((p1 - p0) + force.sum(axis=0) * dt, 0.0, rtol=0,
-                               atol=1e-12 * scale)
-    assert np.all(force[~inside] == 0.0)
-    k = np.flatnonzero(inside)
-    per_volume = force[k] / volume[k, None]
-    np.testing.assert_allclose(per_volume, np.broadcast_to(per_volume[0], per_volume.shape),
-                               rtol=0, atol=1e-13 * float(np.abs(per_volume).max()))
-    assert np.all(reaction_forces(impulse, dt, volume, np.zeros(30, bool)) == 0.0)
+    assert scale > 1.0 and np.count_nonzero(np.any(force != 0, axis=1)) > m // 2
+    np.testing.assert_allclose(dp, impulse, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(dp + force.sum(axis=0) * dt, 0.0, rtol=0, atol=1e-12 * scale)
+    u = np.array([0.7, -0.2, 0.1])  # everything moving together: no drag
+    vel = np.repeat(u[:, None], n, axis=1)
+    impulse, force = run(vel, np.repeat(u[None], m, axis=0), pos)
+    assert np.abs(vel - u[:, None]).max() < 1e-14 and np.abs(force).max() < 1e-9
+    far = pos.copy()
+    far[0] = 1.9  # in the zone's toe, more than 2h from every stone
+    vel = v0.copy()
+    inside = zones.membership(far) >= 0
+    apply_impulse, force = run(vel, s_vel, far)
+    assert inside.any() and np.array_equal(vel, v0) and not force.any()
