@@ -63,7 +63,9 @@ STONE_PREFIX = "stone:"
 #: side-wall planes this many dx outside the tank's width [-].
 SIDE_GAP = 0.05
 #: bump when the seating changes what it produces for the same input.
-SEAT_FORMAT = 2
+SEAT_FORMAT = 3
+#: pitch of the levelling layer's spheres / their diameter (``levelling_layer``).
+LAYER_PITCH = 0.3
 
 
 def is_stone(name: str) -> bool:
@@ -196,9 +198,17 @@ def levelling_layer(scn) -> tuple[np.ndarray, np.ndarray] | None:
     """Sphere centres (k, 3) and radii (k,) of the crest's levelling layer [m], or None.
 
     ``structure.mound.levelling_layer_m`` = t > 0: one layer of spheres of diameter t on a square
-    lattice of pitch about t over the crest (its width along x, the flume's width), resting on the
-    crest plane (``level_crest``: no stone top above it), top at crest + t: the flat seat a
-    levelled crest gives a caisson (crushed stone levelled by divers, MLIT 2011).
+    lattice of pitch ``LAYER_PITCH`` t over the crest (its width along x, the flume's width),
+    resting on the crest plane (``level_crest``: no stone top above it), top at crest + t: the
+    flat seat a levelled crest gives a caisson (crushed stone levelled by divers, MLIT 2011).
+
+    Why the dense pitch: a caisson sphere of radius R in the hollow of four layer spheres of
+    radius r (half-diagonal a = pitch / sqrt 2) leans on them at sin(theta) = a / (R + r);
+    sliding climbs that slope, so the interface's friction there is tan(atan(mu) + theta). At a
+    pitch of t and the caisson's R = dx/2 = t, theta = 28 deg (mu 0.6 becomes 1.7; measured: the
+    unsafe bore slid the caisson 1.6 mm where the block model slides 154 mm). At 0.3 t, theta =
+    8 deg in a hollow (mu 0.84), and the caisson's spheres (pitch dx, not a multiple of the
+    layer's) sit at all phases, most of them higher.
     """
     from pipelines.mound import resolve_crest_x
 
@@ -208,8 +218,9 @@ def levelling_layer(scn) -> tuple[np.ndarray, np.ndarray] | None:
         return None
     lo, hi = scn.tank.lower_m, scn.tank.upper_m
     crest_x = resolve_crest_x(cfg, scn.structure)
-    nx = max(1, round(cfg.crest_width_m / t))
-    ny = max(1, round((hi[1] - lo[1]) / t))
+    pitch = LAYER_PITCH * t
+    nx = max(1, round(cfg.crest_width_m / pitch))
+    ny = max(1, round((hi[1] - lo[1]) / pitch))
     xs = crest_x - 0.5 * cfg.crest_width_m + (np.arange(nx) + 0.5) * cfg.crest_width_m / nx
     ys = lo[1] + (np.arange(ny) + 0.5) * (hi[1] - lo[1]) / ny
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
