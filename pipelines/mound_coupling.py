@@ -483,8 +483,8 @@ class MoundPores:
     so the floor carries water + stones as in reality.
 
     The zone's porosity of the prepared file (``pore_record``) is reported; the drag uses the
-    local one of the same stones. The membership of a stone and its volume switch lag one step (they are set from the state at
-    the hook). CPU backend only (host arrays).
+    local one of the same stones. The membership of a stone and its volume switch lag one step
+    (they are set from the state at the hook). CPU backend only (host arrays).
 
     References:
         Robinson, Ramaioli & Luding (2014), Int. J. Multiphase Flow 59, 121-134,

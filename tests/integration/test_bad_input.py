@@ -196,6 +196,12 @@ MORE_CASES = [
      "key 'structure.mound': the mound from x = 8.45 m to 13.55 m"),
     ("breakwater-mound-safe", 'structure.motion="sliding"',
      "key 'structure.motion': expected one of fixed, free"),
+    ("breakwater-mound-safe", 'porous_zone=[{shape="mound"}]',
+     "key 'structure.mound.pore_flow': 'unresolved' makes the mound a porous zone already"),
+    ("breakwater-mound-safe", "structure.mound.level_crest=false",
+     "key 'structure.mound.levelling_layer_m': a levelling layer expects level_crest = true"),
+    ("breakwater-mound-safe", 'structure.mound.pore_flow="resolved"',
+     "key 'structure.mound.pore_flow': expected one of"),
     ("hydrostatic-2d", 'probe.0.kind="runup"',
      "key 'probe[0].kind': a runup probe reads the highest wet point on a slope; expected a "
      "[beach] table"),

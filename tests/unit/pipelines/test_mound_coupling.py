@@ -197,5 +197,5 @@ def test_drag_pair_exchanges_momentum_exactly():
     far[0] = 1.9  # in the zone's toe, more than 2h from every stone
     vel = v0.copy()
     inside = zones.membership(far) >= 0
-    apply_impulse, force = run(vel, s_vel, far)
+    _, force = run(vel, s_vel, far)
     assert inside.any() and np.array_equal(vel, v0) and not force.any()
