@@ -40,10 +40,10 @@ OPEN = POINTS * np.array([[0.0], [1.0], [1.0]]) + np.array([[3.0], [0.0], [0.0]]
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
-    "measured (ddec686+): pore / open-water pressure 1.017 under the caisson, 0.997 under the "
-    "crest, 1.176 at the slope toe (z = 0.15 m, < h above the floor); U / p_open(z_b) L B = "
-    "1.227 (U = 15.6 kN; rho g (1.3 m - z_b) L B = 16.3 kN: 0.95): the water just under the "
-    "caisson's base reads ~20 % above the open water's pressure at that height (README)"))
+    "measured (h3, layer pitch 0.3 t): pore / open-water pressure 1.012 under the caisson, "
+    "1.001 under the crest, 1.183 at the slope toe (z = 0.15 m, < h above the floor); U / "
+    "p_open(z_b) L B = 1.256 (U = 15.2 kN, about 0.96 of rho g (1.3 m - z_b) L B): the water "
+    "just under the caisson's base reads ~20 % above the open water at that height (README)"))
 def test_pore_pressure_is_hydrostatic_and_gives_the_uplift(record_validation):
     from pipelines.caisson_stability import StabilityProbeSet
     from pipelines.coupled_case import build_coupled_case
