@@ -142,3 +142,60 @@ def test_heel_of_a_tilted_box():
     expect = rot @ (np.array([2.0, 0.8, 0.0]) - center) + np.array([8.0, 0.8, 1.1])
     assert np.allclose(heel, expect, atol=1e-12)
     assert face == pytest.approx((rot @ np.array([1.0, 0.0, 0.0]))[0] + 8.0, abs=1e-12)
+
+
+def test_pore_water_stays_in_the_zone_stones_outside_still_remove_it():
+    """With a pore zone (``pore_flow = 'unresolved'``) fluid is kept around the stones whose
+    centre is in the zone (it fills their pores) and removed around the others as before."""
+    from sph_core.porous import PorousZone, PorousZones
+
+    st = _two_stones()
+    st.pores = PorousZones([PorousZone((-0.5, -1.0, -1.0), (0.5, 1.0, 1.0), 1.0, 1.0)], 3)
+    pts = np.array([[0.05, 1.0, 0.3], [0.0, 0.05, 0.0], [0.0, 0.0, 0.0]])  # (3, 3): near each
+    assert list(st.outside(pts, 0.05)) == [True, False, True]
+
+
+def test_drag_pair_exchanges_momentum_exactly():
+    """The drag between the pore water and the stones inside (``apply_drag_with_stones``): fluid
+    momentum change + stone impulse = 0 to 1e-12 of the exchanged momentum; water moving with
+    the stones feels none (Galilean invariance); water with no stone in reach feels none."""
+    from sph_core.kernel_math import wendland_c2_norm
+    from sph_core.porous import PorousZone, PorousZones, apply_drag_with_stones, bin_stones
+
+    rng = np.random.default_rng(7)
+    n, m, h, dt, width = 600, 40, 0.15, 2.0e-3, 1.0
+    zones = PorousZones([PorousZone((0.0, -1e30, 0.0), (2.0, 1e30, 1.0), 0.0, 0.0, profile=(
+        (0.0, 0.0), (0.8, 0.8), (1.2, 0.8), (2.0, 0.0)))], 3)
+    stones = np.column_stack([rng.uniform(0.2, 1.4, m), rng.uniform(0.0, width, m),
+                              rng.uniform(0.0, 0.5, m)])
+    volume = rng.uniform(0.002, 0.004, m)
+
+    def run(f_vel, s_vel, f_pos):
+        force = np.zeros((m, 3))
+        start, order, lo, size, nb = bin_stones(stones, 2 * h, (0.0, 2.0), (0.0, width), True)
+        impulse = apply_drag_with_stones(
+            f_pos, f_vel, np.full(n, 3.0), np.zeros(n, dtype=np.int64), zones.box,
+            zones.profile, zones.vertices, 2, stones, s_vel, volume, start, order, lo, size, nb,
+            width, h, wendland_c2_norm(3, h), 0.2, 1e-6, 1000.0, 1.1, 0.25, 0.95, dt, force)
+        return impulse, force
+
+    pos = np.vstack([rng.uniform(0.0, 2.0, n), rng.uniform(0.0, width, n), rng.uniform(0, 1, n)])
+    vel = rng.normal(0.0, 1.0, (3, n))
+    s_vel = rng.normal(0.0, 0.1, (m, 3))
+    v0 = vel.copy()
+    impulse, force = run(vel, s_vel, pos)
+    dp = ((vel - v0) * 3.0).sum(axis=1)
+    scale = float(np.abs(impulse).max())
+    assert scale > 1.0 and np.count_nonzero(np.any(force != 0, axis=1)) > m // 2
+    np.testing.assert_allclose(dp, impulse, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(dp + force.sum(axis=0) * dt, 0.0, rtol=0, atol=1e-12 * scale)
+    u = np.array([0.7, -0.2, 0.1])  # everything moving together: no drag
+    vel = np.repeat(u[:, None], n, axis=1)
+    impulse, force = run(vel, np.repeat(u[None], m, axis=0), pos)
+    assert np.abs(vel - u[:, None]).max() < 1e-14 and np.abs(force).max() < 1e-9
+    far = pos.copy()
+    far[0] = 1.9  # in the zone's toe, more than 2h from every stone
+    vel = v0.copy()
+    inside = zones.membership(far) >= 0
+    _, force = run(vel, s_vel, far)
+    assert inside.any() and np.array_equal(vel, v0) and not force.any()
