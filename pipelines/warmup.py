@@ -10,9 +10,10 @@ jobs) would each compile the same kernels. Here three processes do disjoint jobs
   stage), then one FEM design check of the built-in caisson (dolfinx's form cache), then the SPH
   passes the ``sph`` job's runs leave out (delta-SPH, shifting, a porous zone, the neighbour
   count, the inflow fringe);
-- ``prepare``: the settled rubble mound of the built-in mound scenarios (``tsunami prepare``, into
-  ``runs/prepared`` of the current folder, where their runs look for it), which their runs and
-  tests would otherwise each settle (about 16 CPU-s), two at a time under ``make test``.
+- ``prepare``: the settled rubble mound of the built-in mound scenarios and their caisson seated
+  on it (``tsunami prepare`` and the seating of a run's first step, into ``runs/prepared`` of the
+  current folder, where their runs look for them), which their runs and tests would otherwise
+  settle and seat themselves, two at a time under ``make test`` (about 16 and 60 CPU-s).
 
 The three jobs take 40-90 CPU-s each, so two cores finish them together.
 
@@ -137,7 +138,10 @@ def _warm_optional_sph_passes(tmp: Path) -> None:
 
 
 def _warm_prepare(tmp: Path) -> None:
-    _cli("prepare", "breakwater-mound-safe", "--quiet")
+    # one step of the run settles the mound and seats the caisson on it, both kept in
+    # runs/prepared (keyed by their inputs) for every later run of the built-in mound scenarios
+    _cli("run", "breakwater-mound-safe", "--max-steps", "1", "--quiet", "--threads", "1",
+         "--no-pictures", "--out", str(tmp / "mound"))
 
 
 def cmd_warmup(args: argparse.Namespace) -> int:
