@@ -120,31 +120,35 @@ if SUPPORT_CELLS != 2:  # x_gaps2 / x_reach_runs spell out the offsets -2 .. 2
 
 
 @_jit_inline
-def offset_separation(dx, dy, dz, ox, oy, oz, images):
-    """x_a - x_b with the image offsets of the candidate's cell row (the pruned walk)."""
-    return dx + ox, dy + oy, dz + oz
+def x_cell_runs(cx, nx, periodic):
+    """Cells cx - S .. cx + S along x as two runs [x0, x1) and [x2, x3) (the full walk).
 
-
-@_jit_inline
-def min_image_separation(dx, dy, dz, ox, oy, oz, images):
-    """x_a - x_b with the minimum image per pair (the full walk; ``images`` = (L_x, L_y, L_z,
-    periodic_x, periodic_y, periodic_z))."""
-    len_x, len_y, len_z, per_x, per_y, per_z = images
-    return (min_image(dx, len_x, per_x), min_image(dy, len_y, per_y),
-            min_image(dz, len_z, per_z))
+    Cells of one grid row are contiguous in the cell-sorted arrays, so the x neighbours of a cell
+    are one or (across a periodic seam) two contiguous particle ranges.
+    """
+    lo = cx - SUPPORT_CELLS
+    hi = cx + SUPPORT_CELLS + 1
+    if not periodic:
+        return max(lo, 0), min(hi, nx), 0, 0
+    if lo < 0:
+        return 0, hi, nx + lo, nx
+    if hi > nx:
+        return lo, nx, 0, hi - nx
+    return lo, hi, 0, 0
 
 
 @_jit_inline
 def run_sum(acc, x, y, z, skip, oy, oz, ox2, cell_start, row, x0, x1, x2, x3, pos, pair, args,
-            separation, images, support2):
+            support2):
     """``acc`` folded with ``pair`` over the particles of one row's x-run [x0, x1) and its part
     [x2, x3) across a periodic seam (image offset ox2), those within the support but ``skip``."""
     p0, p1, q0, q1 = particle_runs(cell_start, row, x0, x1, x2, x3)
     for run in range(2):  # the x-run, then its part across a seam
         b0, b1, ox = (p0, p1, 0.0) if run == 0 else (q0, q1, ox2)
         for b in range(b0, b1):
-            rx, ry, rz = separation(x - pos[0, b], y - pos[1, b], z - pos[2, b], ox, oy, oz,
-                                    images)
+            rx = (x - pos[0, b]) + ox
+            ry = (y - pos[1, b]) + oy
+            rz = (z - pos[2, b]) + oz
             r2 = rx * rx + ry * ry + rz * rz
             if r2 >= support2 or b == skip:
                 continue
@@ -153,57 +157,79 @@ def run_sum(acc, x, y, z, skip, oy, oz, ox2, cell_start, row, x0, x1, x2, x3, po
 
 
 @_jit_inline
-def row_walk(acc, x, y, z, skip, grid, reach2, separation, cell_start, pos, pair, args,
-             cell_start2, pos2, pair2, args2):
-    """``acc`` folded with ``pair`` over the neighbours of (x, y, z) row by row, each row's
-    particles of the second family (``pair2``, unless None) after those of the first.
-
-    Rows and x-run ends farther than ``reach2`` (squared, [m^2]) are skipped: (2h)^2 prunes,
-    infinity walks all (2 S + 1)^dim cells; ``separation`` gives r from x_a - x_b and the row's
-    image offsets (``offset_separation`` or ``min_image_separation``).
-    """
+def neighbour_sum(acc, x, y, z, skip, grid, cell_start, pos, pair, args, cell_start2, pos2, pair2,
+                  args2):
+    """The pruned walk (the contract in ``kernel_rows``): row by row, the rows and the x-run
+    ends the support cannot reach skipped, the periodic image one offset per row."""
     (nx, ny, nz, per_x, per_y, per_z, len_x, len_y, len_z, lo_x, lo_y, lo_z, inv_x, inv_y, inv_z,
      cell_x, cell_y, cell_z, support2) = grid
-    images = (len_x, len_y, len_z, per_x, per_y, per_z)
     cx = cell_coordinate(x, lo_x, inv_x, nx)
     cy = cell_coordinate(y, lo_y, inv_y, ny)
     cz = cell_coordinate(z, lo_z, inv_z, nz)
     gm2, gm1, gp1, gp2 = x_gaps2(x, cx, lo_x, cell_x)
     for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
         kz, gz2, oz = axis_row(z, cz, dz, nz, per_z, lo_z, cell_z, len_z)
-        if kz < 0 or (nz == 1 and dz != 0) or gz2 >= reach2:
+        if kz < 0 or (nz == 1 and dz != 0) or gz2 >= support2:
             continue
         for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
             ky, gy2, oy = axis_row(y, cy, dy, ny, per_y, lo_y, cell_y, len_y)
-            if ky < 0 or gz2 + gy2 >= reach2:
+            if ky < 0 or gz2 + gy2 >= support2:
                 continue
             row = (kz * ny + ky) * nx
-            x0, x1, x2, x3, ox2 = x_reach_runs(cx, nx, per_x, len_x, reach2 - gz2 - gy2,
+            x0, x1, x2, x3, ox2 = x_reach_runs(cx, nx, per_x, len_x, support2 - gz2 - gy2,
                                                gm2, gm1, gp1, gp2)
             acc = run_sum(acc, x, y, z, skip, oy, oz, ox2, cell_start, row, x0, x1, x2, x3, pos,
-                          pair, args, separation, images, support2)
+                          pair, args, support2)
             if pair2 is not None:
                 acc = run_sum(acc, x, y, z, -1, oy, oz, ox2, cell_start2, row, x0, x1, x2, x3,
-                              pos2, pair2, args2, separation, images, support2)
+                              pos2, pair2, args2, support2)
     return acc
 
 
 @_jit_inline
-def neighbour_sum(acc, x, y, z, skip, grid, cell_start, pos, pair, args, cell_start2, pos2, pair2,
-                  args2):
-    """The pruned walk (the contract in ``kernel_rows``): rows and cells the support cannot reach
-    are skipped, the periodic image is one offset per row."""
-    return row_walk(acc, x, y, z, skip, grid, grid[-1], offset_separation, cell_start, pos, pair,
-                    args, cell_start2, pos2, pair2, args2)
+def full_row_sum(acc, x, y, z, skip, cell_start, row, x0, x1, x2, x3, pos, pair, args, grid):
+    """``acc`` folded with ``pair`` over the particles of one row's x-runs, the minimum image
+    per pair (the full walk)."""
+    per_x, per_y, per_z, len_x, len_y, len_z = grid[3], grid[4], grid[5], grid[6], grid[7], grid[8]
+    support2 = grid[18]
+    p0, p1, q0, q1 = particle_runs(cell_start, row, x0, x1, x2, x3)
+    for kk in range(p1 - p0 + q1 - q0):
+        b = p0 + kk if kk < p1 - p0 else q0 + kk - (p1 - p0)
+        rx = min_image(x - pos[0, b], len_x, per_x)
+        ry = min_image(y - pos[1, b], len_y, per_y)
+        rz = min_image(z - pos[2, b], len_z, per_z)
+        r2 = rx * rx + ry * ry + rz * rz
+        if r2 >= support2 or b == skip:
+            continue
+        acc = pair(acc, b, rx, ry, rz, r2, args)
+    return acc
 
 
 @_jit_inline
 def neighbour_sum_full(acc, x, y, z, skip, grid, cell_start, pos, pair, args, cell_start2, pos2,
                        pair2, args2):
     """The full walk (the contract in ``kernel_rows``): every cell of the (2 S + 1)^dim block,
-    the minimum image per pair."""
-    return row_walk(acc, x, y, z, skip, grid, np.inf, min_image_separation, cell_start, pos, pair,
-                    args, cell_start2, pos2, pair2, args2)
+    the minimum image per pair, so it needs no cell list of the current positions."""
+    nx, ny, nz, per_x, per_y, per_z = grid[0], grid[1], grid[2], grid[3], grid[4], grid[5]
+    cx = cell_coordinate(x, grid[9], grid[12], nx)
+    cy = cell_coordinate(y, grid[10], grid[13], ny)
+    cz = cell_coordinate(z, grid[11], grid[14], nz)
+    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
+        kz = neighbour_cell(cz, dz, nz, per_z)
+        if kz < 0 or (nz == 1 and dz != 0):
+            continue
+        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
+            ky = neighbour_cell(cy, dy, ny, per_y)
+            if ky < 0:
+                continue
+            row = (kz * ny + ky) * nx
+            x0, x1, x2, x3 = x_cell_runs(cx, nx, per_x)
+            acc = full_row_sum(acc, x, y, z, skip, cell_start, row, x0, x1, x2, x3, pos, pair,
+                               args, grid)
+            if pair2 is not None:
+                acc = full_row_sum(acc, x, y, z, -1, cell_start2, row, x0, x1, x2, x3, pos2, pair2,
+                                   args2, grid)
+    return acc
 
 
 _rows = kernel_rows.compile_rows(_jit_inline, neighbour_sum, neighbour_sum_full)

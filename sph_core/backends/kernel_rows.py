@@ -12,19 +12,27 @@ folds ``acc = pair(acc, b, rx, ry, rz, r2, args)`` over every particle b of the 
 the minimum image on periodic axes and r2 = |r|^2; then, per cell row (CPU) or cell (CUDA), the
 same over the second family with ``pair2`` (``pair2 = None``: one family). Neighbours come cell
 by cell in a fixed order, so every sum has a fixed order. ``neighbour_sum_full`` is the same
-fold over every cell of the (2 S + 1)^dim block with the minimum image per pair; the CPU
+fold over every cell of the (2 S + 1)^dim block with the minimum image per pair. The CPU
 ``neighbour_sum`` skips the rows and cells the support cannot reach from the cells the particles
-were sorted into (``backends.cpu``), which is exact only while the cell lists are those of the
-current positions. The passes centred on solids and the velocity correction keep the full walk
-they always had: the solid pressure is also evaluated at an output, on the cell lists of the last
-step (``FluidSystem.compute_pressures``). On the GPU both names are the one full walk.
+were sorted into (``backends.cpu``), exact while the cell lists are those of the current
+positions. The passes centred on solids and the velocity correction (the passes over the solid
+family alone) take the full walk, as they always did: the solid pressure is also evaluated at an
+output, by ``FluidSystem.compute_pressures`` on the cell lists of the last step (a particle that
+crossed a cell or a periodic seam since), and over the sparse solid family the pruning costs more
+per row than it saves (the three other passes ran 20-40 % slower with it on spheric-2). On the
+GPU both names are the one full walk.
 
 Each ``*_pair`` function is the term one pass adds for one pair, as a fold step: it takes the
 running sums and returns them updated, in the order the sums were always formed (so the results
 are bitwise those of the loops written out per pass). ``<kernel>_row`` takes the index, the
 ``grid`` tuple of ``walk_grid`` and then the arguments of the kernel of that name without the grid
 arrays (shapes and units in the kernel's docstring in ``backends.cpu``); row i writes only what
-particle i owns (gather form).
+particle i owns (gather form). A pair term reads its arrays before its first branch: numba then
+prunes the reference counts of the arrays it unpacks from ``args``; a read after a branch left
+atomic increments in the pair loop (the continuity pass ran 40 % slower).
+
+numba caches the backends' kernels by the stamp of their own file, not of this one: after
+editing this file, empty NUMBA_CACHE_DIR (as after editing ``fluid_math``).
 
 Importing this module needs no numba.
 """
@@ -157,17 +165,19 @@ def continuity_fluid_pair(drho, b, rx, ry, rz, r2, args):
     (Molteni-Colagrossi, or the hydrostatic-consistent Fourtakas form)."""
     (rho_a, vxa, vya, vza, f_vel, f_rho, f_p, f_mass, h, norm, delta_coeff, hydrostatic, rho0,
      b_tait, gx, gy, gz) = args
+    # every array read before the first branch: the arrays unpacked from ``args`` then die in one
+    # block, so numba's reference-count pruning removes their increfs (else atomics per pair)
+    m_b, rho_b, p_b = f_mass[b], f_rho[b], f_p[b]
+    vx, vy, vz = vxa - f_vel[0, b], vya - f_vel[1, b], vza - f_vel[2, b]
     fw = kernel_dw_dr_over_r(math.sqrt(r2), h, norm)
-    m_b = f_mass[b]
-    drho += m_b * fw * ((vxa - f_vel[0, b]) * rx + (vya - f_vel[1, b]) * ry
-                        + (vza - f_vel[2, b]) * rz)
+    drho += m_b * fw * (vx * rx + vy * ry + vz * rz)
     if delta_coeff != 0.0:
         if hydrostatic != 0:
-            psi = fourtakas_diffusion_factor(rho_a, f_rho[b], f_p[b], gx * rx + gy * ry + gz * rz,
+            psi = fourtakas_diffusion_factor(rho_a, rho_b, p_b, gx * rx + gy * ry + gz * rz,
                                              rho0, b_tait, r2, h)
         else:
-            psi = delta_sph_factor(rho_a, f_rho[b], r2, h)
-        drho += delta_coeff * (m_b / f_rho[b]) * psi * fw * r2
+            psi = delta_sph_factor(rho_a, rho_b, r2, h)
+        drho += delta_coeff * (m_b / rho_b) * psi * fw * r2
     return drho
 
 
@@ -254,30 +264,32 @@ def correction_pair(acc, s, rx, ry, rz, r2, args):
     """Velocity correction of fluid a from solid s: weight alpha V_s W and the adopted velocity
     change (``fluid_math.correction_pair_velocity``)."""
     vxa, vya, vza, s_vel, s_volume, h, norm, spacing, mode = args
-    wsum, dvx, dvy, dvz = acc
+    volume_s = s_volume[s]  # the arrays read before the branch (``continuity_fluid_pair``)
+    dvx, dvy, dvz = s_vel[0, s] - vxa, s_vel[1, s] - vya, s_vel[2, s] - vza
     r = math.sqrt(r2)
     alpha = solid_contact_weight(r, spacing)
     if alpha == 0.0:
         return acc
-    w = alpha * s_volume[s] * kernel_w(r, h, norm)
-    ex, ey, ez = correction_pair_velocity(w, s_vel[0, s] - vxa, s_vel[1, s] - vya,
-                                          s_vel[2, s] - vza, rx, ry, rz, r, mode)
-    return wsum + w, dvx + ex, dvy + ey, dvz + ez
+    wsum, ex_sum, ey_sum, ez_sum = acc
+    w = alpha * volume_s * kernel_w(r, h, norm)
+    ex, ey, ez = correction_pair_velocity(w, dvx, dvy, dvz, rx, ry, rz, r, mode)
+    return wsum + w, ex_sum + ex, ey_sum + ey, ez_sum + ez
 
 
 def correction_force_pair(acc, f, rx, ry, rz, r2, args):
     """Reaction on solid s of the velocity correction it gave fluid f (r_fs = -r), as a force."""
     volume_s, vxs, vys, vzs, f_vel_pred, f_mass, f_share, h, norm, spacing, dt, mode = args
-    fx, fy, fz = acc
+    # the arrays read before the branch (``continuity_fluid_pair``)
+    m_f, share_f = f_mass[f], f_share[f]
+    dvx, dvy, dvz = vxs - f_vel_pred[0, f], vys - f_vel_pred[1, f], vzs - f_vel_pred[2, f]
     rx, ry, rz = -rx, -ry, -rz
     r = math.sqrt(r2)
     alpha = solid_contact_weight(r, spacing)
     if alpha == 0.0:
         return acc
-    w = f_share[f] * (alpha * volume_s * kernel_w(r, h, norm))
-    jx, jy, jz = correction_pair_velocity(f_mass[f] * w, vxs - f_vel_pred[0, f],
-                                          vys - f_vel_pred[1, f], vzs - f_vel_pred[2, f],
-                                          rx, ry, rz, r, mode)
+    fx, fy, fz = acc
+    w = share_f * (alpha * volume_s * kernel_w(r, h, norm))
+    jx, jy, jz = correction_pair_velocity(m_f * w, dvx, dvy, dvz, rx, ry, rz, r, mode)
     return fx - jx / dt, fy - jy / dt, fz - jz / dt
 
 
