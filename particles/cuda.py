@@ -21,8 +21,13 @@ from numba import cuda, float64, int64
 
 from . import grid_math
 
+#: True under the CUDA simulator (NUMBA_ENABLE_CUDASIM=1), where every thread is a Python thread.
 SIMULATOR = os.environ.get("NUMBA_ENABLE_CUDASIM") == "1"
+#: threads per block of the particle kernels. Under the simulator each thread of a launched block
+#: is a Python thread, so small launches (a few bodies, a small QDEM body) cost what their blocks
+#: hold: 8 instead of 32 took the chain-parity run from 217 s to 114 s.
 THREADS_PER_BLOCK = 8 if SIMULATOR else 128
+#: threads per block of the scan and reduction kernels (a compile-time shared-array size).
 SCAN_THREADS = 32 if SIMULATOR else 512
 
 _device = cuda.jit(device=True)

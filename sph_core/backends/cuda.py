@@ -33,7 +33,6 @@ Grid arguments shared by all kernels (device arrays, see ``to_device``):
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 from numba import cuda, float64
@@ -42,12 +41,11 @@ from particles import cuda as particle_grid
 from sph_core.backends import kernel_rows
 from sph_core.kernel_math import SUPPORT_CELLS
 
-#: True under the CUDA simulator (NUMBA_ENABLE_CUDASIM=1), where every thread is a Python thread.
-SIMULATOR = os.environ.get("NUMBA_ENABLE_CUDASIM") == "1"
-#: threads per block of the particle kernels (small under the simulator: fewer idle threads).
-THREADS_PER_BLOCK = 8 if SIMULATOR else 128
-#: threads per block of the scan and reduction kernels (a compile-time shared-array size).
-SCAN_THREADS = 32 if SIMULATOR else 512
+#: under the simulator, threads per block of the particle kernels, and of the scan and reduction
+#: kernels (a compile-time shared-array size): the particle grid's (``particles.cuda``)
+SIMULATOR = particle_grid.SIMULATOR
+THREADS_PER_BLOCK = particle_grid.THREADS_PER_BLOCK
+SCAN_THREADS = particle_grid.SCAN_THREADS
 #: blocks of the first reduction pass (grid-stride loop over the particles).
 REDUCE_BLOCKS = 4 if SIMULATOR else 256
 
