@@ -23,10 +23,9 @@ from . import grid_math
 
 #: True under the CUDA simulator (NUMBA_ENABLE_CUDASIM=1), where every thread is a Python thread.
 SIMULATOR = os.environ.get("NUMBA_ENABLE_CUDASIM") == "1"
-#: threads per block of the particle kernels. Under the simulator each thread of a launched block
-#: is a Python thread, so small launches (a few bodies, a small QDEM body) cost what their blocks
-#: hold: 8 instead of 32 took the chain-parity run from 217 s to 114 s.
-THREADS_PER_BLOCK = 8 if SIMULATOR else 128
+#: threads per block of the particle kernels (small under the simulator, where each thread of a
+#: launched block is a Python thread; 8 made the simulator suite slower in make test than 32)
+THREADS_PER_BLOCK = 32 if SIMULATOR else 128
 #: threads per block of the scan and reduction kernels (a compile-time shared-array size).
 SCAN_THREADS = 32 if SIMULATOR else 512
 
