@@ -38,7 +38,8 @@ def lattice_body_properties(
     return mass, com, inertia
 
 
-def exposed_particles(positions: np.ndarray, spacing: float, periods=(0.0, 0.0, 0.0)) -> np.ndarray:
+def exposed_particles(positions: np.ndarray, spacing: float, dim: int = 3,
+                      periods=(0.0, 0.0, 0.0)) -> np.ndarray:
     """Which particles of a lattice body have a missing axis neighbour (its outer layer).
 
     A particle whose 2 dim neighbours at +-dx along the axes are all in the body lies at least
@@ -47,8 +48,9 @@ def exposed_particles(positions: np.ndarray, spacing: float, periods=(0.0, 0.0, 
     alone has the contacts of the filled one.
 
     Args:
-        positions: (3, k) centres on a lattice of spacing dx [m] (unused axes all equal).
-        spacing: dx [m].
+        positions: (3, k) centres on a lattice of spacing dx [m].
+        spacing: dx [m]; dim: 2 or 3 (in 2-D the z axis is not a neighbour direction; a 3-D
+            body one particle thick is all outer layer).
         periods: length of each periodic axis [m] (0 = not periodic): a neighbour across the
             period counts.
 
@@ -66,9 +68,7 @@ def exposed_particles(positions: np.ndarray, spacing: float, periods=(0.0, 0.0, 
 
     present = np.sort(key(ijk))
     exposed = np.zeros(pos.shape[1], dtype=bool)
-    for a in range(3):
-        if span[a] == 1 and wrap[a] == 0:
-            continue  # an unused axis of a 2-D body
+    for a in range(dim):
         for step in (-1, 1):
             nb = ijk.copy()
             nb[a] += step

@@ -169,7 +169,7 @@ def fixed_obstacles(scn, dem, bodies, solids: ParticleSet) -> dict[int, int]:
             scn.tank.lower_m, scn.tank.upper_m, scn.tank.periodic, strict=True)]
         out[k] = rigid_clump_from_particles(
             dem, pts, dx, 3, configs[b.name].density_kg_m3, motion="fixed", name=b.name,
-            youngs_modulus=cfg.youngs_modulus_pa, spheres=exposed_particles(pts, dx, periods))
+            youngs_modulus=cfg.youngs_modulus_pa, spheres=exposed_particles(pts, dx, 3, periods))
     return out
 
 

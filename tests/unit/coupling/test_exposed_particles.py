@@ -37,4 +37,10 @@ def test_planar_body():
     g = np.stack([a.ravel() for a in np.meshgrid(dx * np.arange(6), dx * np.arange(4),
                                                  indexing="ij")])
     pos = np.vstack([g, np.zeros(g.shape[1])])
-    assert exposed_particles(pos, dx).sum() == 6 * 4 - 4 * 2
+    assert exposed_particles(pos, dx, dim=2).sum() == 6 * 4 - 4 * 2
+
+
+def test_slab_one_particle_thick_is_all_outer_layer():
+    """A 3-D wall 6 x 1 x 4 particles: every particle faces both sides of it."""
+    pos, dx = _box((6, 1, 4))
+    assert exposed_particles(pos, dx).all()
