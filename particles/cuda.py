@@ -29,7 +29,24 @@ THREADS_PER_BLOCK = 32 if SIMULATOR else 128
 #: threads per block of the scan and reduction kernels (a compile-time shared-array size).
 SCAN_THREADS = 32 if SIMULATOR else 512
 
-_device = cuda.jit(device=True)
+
+
+def device_function(function):
+    """``cuda.jit(device=True)`` of a plain function, or, under the simulator, the function itself
+    when it names no ``cuda`` attribute (pure arithmetic: the ``*_math`` terms, loop rows, walks).
+
+    Why: the simulator runs a device function through a context that swaps the fake ``cuda``
+    module into its globals under two locks, on every call. With 32 Python threads a block
+    contending for those locks, a pair term called per neighbour cost more than its arithmetic
+    many times over; the plain function computes the same thing with the same operations (the
+    parity tests compare the CUDA kernels' own code paths, not numba's device-call wrapper).
+    """
+    if SIMULATOR and "cuda" not in function.__code__.co_names:
+        return function
+    return cuda.jit(device=True)(function)
+
+
+_device = device_function
 cell_coordinate = _device(grid_math.cell_coordinate)
 linear_cell = _device(grid_math.linear_cell)
 

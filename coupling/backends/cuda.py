@@ -18,6 +18,7 @@ from numba import cuda
 
 from coupling import coupling_math
 from coupling.backends.cpu import DEM, FIXED, PRESCRIBED, SHAPE_BOX, SHAPE_CYLINDER, SHAPE_SPHERE
+from particles.cuda import device_function
 from sph_core.backends import cuda as sph_cuda
 
 __all__ = ["DEM", "FIXED", "PRESCRIBED", "SHAPE_BOX", "SHAPE_CYLINDER", "SHAPE_SPHERE"]
@@ -26,15 +27,15 @@ THREADS_PER_BLOCK = sph_cuda.THREADS_PER_BLOCK
 min_image = sph_cuda.min_image
 
 
-fringe_rate = cuda.jit(device=True)(coupling_math.fringe_rate)
-fringe_relaxed_velocity = cuda.jit(device=True)(coupling_math.fringe_relaxed_velocity)
+fringe_rate = device_function(coupling_math.fringe_rate)
+fringe_relaxed_velocity = device_function(coupling_math.fringe_relaxed_velocity)
 
 
 def _blocks(n: int) -> int:
     return (n + THREADS_PER_BLOCK - 1) // THREADS_PER_BLOCK
 
 
-@cuda.jit(device=True)
+@device_function
 def wrap(x, lo, length, periodic):
     """x wrapped into [lo, lo + length) on a periodic axis."""
     if periodic:

@@ -31,7 +31,7 @@ from particles.motion import ELASTIC, FIXED, FREE, PRESCRIBED  # noqa: F401 (re-
 from ..status import LARGEST_RADIUS, LOWER, NON_FINITE, OVERFLOW, UPPER
 from . import kernel_rows
 
-_device = cuda.jit(device=True)
+_device = grid.device_function
 _rows = kernel_rows.compile_rows(_device, _device)
 clear_contact_row = _rows["clear_contact_row"]
 collect_contacts = _rows["collect_contacts"]

@@ -31,26 +31,20 @@ Grid arguments shared by all kernels (device arrays, see ``to_device``):
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 from numba import cuda, float64
 
 from particles import cuda as grid
+from particles.cuda import SCAN_THREADS, SIMULATOR, THREADS_PER_BLOCK  # noqa: F401 (re-exported)
 from sph_core import fluid_math, kernel_math
 from sph_core.backends import compile_composite
 from sph_core.kernel_math import SUPPORT_CELLS
 
-#: True under the CUDA simulator (NUMBA_ENABLE_CUDASIM=1), where every thread is a Python thread.
-SIMULATOR = os.environ.get("NUMBA_ENABLE_CUDASIM") == "1"
-#: threads per block of the particle kernels (small under the simulator: fewer idle threads).
-THREADS_PER_BLOCK = 32 if SIMULATOR else 128
-#: threads per block of the scan and reduction kernels (a compile-time shared-array size).
-SCAN_THREADS = 32 if SIMULATOR else 512
 #: blocks of the first reduction pass (grid-stride loop over the particles).
 REDUCE_BLOCKS = 4 if SIMULATOR else 256
 
-_device = cuda.jit(device=True)
+_device = grid.device_function
 kernel_w = _device(kernel_math.wendland_c2)
 kernel_dw_dr_over_r = _device(kernel_math.wendland_c2_dw_dr_over_r)
 tait_pressure = _device(fluid_math.tait_pressure)
@@ -74,7 +68,7 @@ pair_acceleration = compile_composite(fluid_math.pair_acceleration, _device, {
 })
 
 
-@cuda.jit(device=True)
+@grid.device_function
 def cell_coord(x, lo, inv, n):
     """Cell coordinate of x along one axis, clamped to [0, n-1]."""
     c = int(math.floor((x - lo) * inv))
@@ -85,7 +79,7 @@ def cell_coord(x, lo, inv, n):
     return c
 
 
-@cuda.jit(device=True)
+@grid.device_function
 def neighbour_cell(c, d, n, periodic):
     """Cell index c + d along one axis, wrapped when periodic, -1 when outside the grid."""
     k = c + d
@@ -96,7 +90,7 @@ def neighbour_cell(c, d, n, periodic):
     return k
 
 
-@cuda.jit(device=True)
+@grid.device_function
 def min_image(d, length, periodic):
     """Minimum-image separation along a periodic axis."""
     if periodic:
