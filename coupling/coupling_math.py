@@ -41,6 +41,12 @@ def rigid_point_velocity(
     return (vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx)
 
 
+def moment(
+    rx: float, ry: float, rz: float, fx: float, fy: float, fz: float,
+) -> tuple[float, float, float]:
+    """Moment r x f [N m] of the force f [N] applied at r [m] from the reference point."""
+    return ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx
+
 def prescribed_velocity(mean: float, amplitude: float, period: float, t: float) -> float:
     """One component of a prescribed wall velocity v(t) = mean + amplitude sin(2 pi t / period).
 

@@ -149,6 +149,48 @@ def fourtakas_diffusion_factor(
     return 2.0 * (rho_a - rho_hydro) / (r2 + 0.01 * h * h)
 
 
+
+def wall_pressure(
+    sum_w: float, sum_pw: float, gx: float, gy: float, gz: float,
+    sum_rx: float, sum_ry: float, sum_rz: float,
+) -> float:
+    """Pressure of a solid particle extrapolated from the fluid around it, clipped at 0.
+
+    p_s = [sum_f p_f W_sf + (g - a_s) . sum_f rho_f r_sf W_sf] / sum_f W_sf (Adami et al. 2012,
+    eq. 27), r_sf = x_s - x_f; the clip at 0 keeps solids from pulling fluid (no wall adhesion of
+    splashes). A solid with no fluid neighbour (sum_w = 0) gets 0.
+
+    Args:
+        sum_w: sum_f W_sf [1/m^dim]; sum_pw: sum_f p_f W_sf [Pa/m^dim].
+        gx, gy, gz: g - a_s, gravity minus the solid particle's acceleration [m/s^2].
+        sum_rx, sum_ry, sum_rz: sum_f rho_f r_sf W_sf [kg/m^(2+dim)].
+
+    References:
+        Adami, Hu & Adams (2012), doi:10.1016/j.jcp.2012.05.005.
+    """
+    p = 0.0
+    if sum_w > 0.0:
+        p = (sum_pw + gx * sum_rx + gy * sum_ry + gz * sum_rz) / sum_w
+        if p < 0.0:
+            p = 0.0
+    return p
+
+
+def no_slip_wall_velocity(v_s: float, sum_vw: float, sum_w: float) -> float:
+    """One component of the velocity the viscous term sees on a solid particle: 2 v_s - v~_s.
+
+    v~_s = sum_f v_f W_sf / sum_f W_sf is the fluid velocity smoothed onto the solid particle, so
+    the mean of the fluid and wall velocities across the wall is v_s (Adami et al. 2012, eq. 22).
+
+    Args:
+        v_s: the solid particle's velocity [m/s]; sum_vw: sum_f v_f W_sf [m/s per m^dim];
+        sum_w: sum_f W_sf > 0 [1/m^dim].
+
+    References:
+        Adami, Hu & Adams (2012), doi:10.1016/j.jcp.2012.05.005.
+    """
+    return 2.0 * v_s - sum_vw / sum_w
+
 #: Binomial coefficients of (1 + x)^(1/7) to x^5 (``hydrostatic_density``).
 _SEVENTH_ROOT_SERIES = (1.0 / 7.0, -3.0 / 49.0, 13.0 / 343.0, -65.0 / 2401.0, 351.0 / 16807.0)
 

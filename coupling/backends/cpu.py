@@ -9,25 +9,20 @@ cell order.
 Body kinds (``particles.motion``, the codes of the DEM bodies too): ``FIXED`` (never moves),
 ``PRESCRIBED`` (wall or plate with imposed velocity), ``DEM`` (kinematics from a ``dem_stage``
 sphere, one sphere per solid particle).
+
+Every kernel with a CUDA twin runs ``kernel_rows.<kernel>_row(i, ...)`` in iteration i, the
+function the CUDA backend runs in its thread i, so each is written once.
 """
 
 from numba import njit, prange
 
-from coupling import coupling_math
-from particles.motion import DEM, FIXED, PRESCRIBED  # the one set of motion codes
-from sph_core.backends.cpu import min_image as _min_image  # the SPH grid's minimum image
+from particles.motion import DEM, FIXED, PRESCRIBED  # noqa: F401 (the one set of motion codes)
 
-_jit_inline = njit(inline="always", cache=True)
-rigid_point_velocity = _jit_inline(coupling_math.rigid_point_velocity)
-fringe_rate = _jit_inline(coupling_math.fringe_rate)
-fringe_relaxed_velocity = _jit_inline(coupling_math.fringe_relaxed_velocity)
+from . import kernel_rows
 
-
-@_jit_inline
-def _wrap(x, lo, length, periodic):
-    if periodic:
-        x = lo + (x - lo) % length
-    return x
+_rows = kernel_rows.compile_rows(njit(inline="always", cache=True))
+(min_image, update_solid_kinematics_row, scatter_external_force_row, scatter_by_id_row,
+ reduce_body_loads_row, relax_velocity_fringe_row) = (_rows[k] for k in kernel_rows.BACKEND_NAMES)
 
 
 @njit(parallel=True, cache=True)
@@ -52,24 +47,9 @@ def update_solid_kinematics(
         s_pos, s_vel, s_acc: (3, ns) updated in place.
     """
     for s in prange(ids.shape[0]):
-        b = tag[s]
-        if b < 0:
-            continue
-        kind = body_kind[b]
-        i = ids[s] - id0
-        if kind == PRESCRIBED:
-            for k in range(3):
-                s_pos[k, s] = _wrap(ref_position[k, i] + body_disp[b, k], grid_lo[k], box_len[k],
-                                    periodic[k])
-                s_vel[k, s] = body_vel[b, k]
-                s_acc[k, s] = body_acc[b, k]
-        elif kind == DEM:
-            j = sphere_of[i]
-            for k in range(3):
-                s_pos[k, s] = _wrap(dem_pos[j, k], grid_lo[k], box_len[k], periodic[k])
-                v_new = dem_vel[j, k]
-                s_acc[k, s] = (v_new - s_vel[k, s]) * inv_dt
-                s_vel[k, s] = v_new
+        update_solid_kinematics_row(
+            s, ids, tag, id0, ref_position, sphere_of, body_kind, body_disp, body_vel, body_acc,
+            dem_pos, dem_vel, inv_dt, grid_lo, box_len, periodic, s_pos, s_vel, s_acc)
 
 
 @njit(parallel=True, cache=True)
@@ -80,21 +60,15 @@ def scatter_external_force(ids, tag, id0, sphere_of, body_kind, solid_force, ext
         solid_force: (3, ns) [N] by slot; external_force: (n_spheres, 3) [N] (one writer each).
     """
     for s in prange(ids.shape[0]):
-        b = tag[s]
-        if b < 0 or body_kind[b] != DEM:
-            continue
-        j = sphere_of[ids[s] - id0]
-        for k in range(3):
-            external_force[j, k] = solid_force[k, s]
+        scatter_external_force_row(s, ids, tag, id0, sphere_of, body_kind, solid_force,
+                                   external_force)
 
 
 @njit(parallel=True, cache=True)
 def scatter_by_id(ids, id0, slot_values, out):
     """out[:, ids[s] - id0] = slot_values[:, s] for (3, ns) arrays (slot order -> id order)."""
     for s in prange(ids.shape[0]):
-        i = ids[s] - id0
-        for k in range(slot_values.shape[0]):
-            out[k, i] = slot_values[k, s]
+        scatter_by_id_row(s, ids, id0, slot_values, out)
 
 
 @njit(parallel=True, cache=True)
@@ -127,31 +101,8 @@ def reduce_body_loads(
         force, torque: (nb, 3) outputs [N], [N m].
     """
     for b in prange(body_first.shape[0]):
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        for i in range(body_first[b], body_first[b] + body_count[b]):
-            rx = _min_image(position_by_id[0, i] - body_center[b, 0], box_len[0], periodic[0])
-            ry = _min_image(position_by_id[1, i] - body_center[b, 1], box_len[1], periodic[1])
-            rz = _min_image(position_by_id[2, i] - body_center[b, 2], box_len[2], periodic[2])
-            f0 = force_by_id[0, i]
-            f1 = force_by_id[1, i]
-            f2 = force_by_id[2, i]
-            fx += f0
-            fy += f1
-            fz += f2
-            tx += ry * f2 - rz * f1
-            ty += rz * f0 - rx * f2
-            tz += rx * f1 - ry * f0
-        force[b, 0] = fx
-        force[b, 1] = fy
-        force[b, 2] = fz
-        torque[b, 0] = tx
-        torque[b, 1] = ty
-        torque[b, 2] = tz
+        reduce_body_loads_row(b, body_first, body_count, force_by_id, position_by_id, body_center,
+                              box_len, periodic, force, torque)
 
 
 @njit(parallel=True, cache=True)
@@ -178,10 +129,8 @@ def relax_velocity_fringe(
         doi:10.1137/S1064827596310251.
     """
     for a in prange(f_pos.shape[1]):
-        rate = fringe_rate(f_pos[axis, a], start, length, rise, rate_max, box_len, periodic)
-        if rate > 0.0:
-            for k in range(3):
-                f_vel[k, a] = fringe_relaxed_velocity(f_vel[k, a], target[k], rate, dt)
+        relax_velocity_fringe_row(a, f_pos, f_vel, target, axis, start, length, rise, rate_max,
+                                  box_len, periodic, dt)
 
 
 SHAPE_BOX = 0
@@ -207,9 +156,9 @@ def count_inside_bodies(
     for a in prange(f_pos.shape[1]):
         hit = -1
         for b in range(nb):
-            d0 = _min_image(f_pos[0, a] - body_center[b, 0], box_len[0], periodic[0])
-            d1 = _min_image(f_pos[1, a] - body_center[b, 1], box_len[1], periodic[1])
-            d2 = _min_image(f_pos[2, a] - body_center[b, 2], box_len[2], periodic[2])
+            d0 = min_image(f_pos[0, a] - body_center[b, 0], box_len[0], periodic[0])
+            d1 = min_image(f_pos[1, a] - body_center[b, 1], box_len[1], periodic[1])
+            d2 = min_image(f_pos[2, a] - body_center[b, 2], box_len[2], periodic[2])
             rot = body_rotation[b]
             x0 = rot[0, 0] * d0 + rot[1, 0] * d1 + rot[2, 0] * d2
             x1 = rot[0, 1] * d0 + rot[1, 1] * d1 + rot[2, 1] * d2

@@ -1,8 +1,9 @@
 """CUDA backend of the coupling: numba-cuda shells with the names of ``coupling.backends.cpu``.
 
-Thread ``s`` (a solid slot), ``i`` (a local id) or ``b`` (a body) writes only what it owns, and
-per-body sums run over the body's contiguous id range in id order, exactly as the CPU loops, so
-float64 results agree with the CPU backend to round-off. No float atomics (``count_beyond``
+Thread ``s`` (a solid slot), ``i`` (a local id) or ``b`` (a body) runs
+``kernel_rows.<kernel>_row``, the function of iteration s, i or b of the CPU loop: it writes only
+what it owns, and per-body sums run over the body's contiguous id range in id order, so float64
+results agree with the CPU backend to round-off. No float atomics (``count_beyond``
 counts with integer ones: an exact count). The no-slip wall velocity is part of ``sph_core``
 (both backends). The leak check (``count_inside_bodies``) is an output and runs on host copies
 with the CPU kernel. ``compute_body_centers`` has no CPU twin: the CPU system forms the (nb, 3)
@@ -16,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import cuda
 
-from coupling import coupling_math
+from coupling.backends import kernel_rows
 from coupling.backends.cpu import DEM, FIXED, PRESCRIBED, SHAPE_BOX, SHAPE_CYLINDER, SHAPE_SPHERE
 from particles.cuda import device_function
 from sph_core.backends import cuda as sph_cuda
@@ -24,26 +25,17 @@ from sph_core.backends import cuda as sph_cuda
 __all__ = ["DEM", "FIXED", "PRESCRIBED", "SHAPE_BOX", "SHAPE_CYLINDER", "SHAPE_SPHERE"]
 
 THREADS_PER_BLOCK = sph_cuda.THREADS_PER_BLOCK
-min_image = sph_cuda.min_image
 
-
-fringe_rate = device_function(coupling_math.fringe_rate)
-fringe_relaxed_velocity = device_function(coupling_math.fringe_relaxed_velocity)
+_rows = kernel_rows.compile_rows(device_function)
+(min_image, update_solid_kinematics_row, scatter_external_force_row, scatter_by_id_row,
+ reduce_body_loads_row, relax_velocity_fringe_row) = (_rows[k] for k in kernel_rows.BACKEND_NAMES)
 
 
 def _blocks(n: int) -> int:
     return (n + THREADS_PER_BLOCK - 1) // THREADS_PER_BLOCK
 
 
-@device_function
-def wrap(x, lo, length, periodic):
-    """x wrapped into [lo, lo + length) on a periodic axis."""
-    if periodic:
-        x = lo + (x - lo) % length
-    return x
-
-
-# ---- kinematics and loads -------------------------------------------------------------------------
+# ---- kinematics and loads ------------------------------------------------------------------------
 
 @cuda.jit
 def _update_solid_kinematics_kernel(
@@ -51,48 +43,18 @@ def _update_solid_kinematics_kernel(
     dem_pos, dem_vel, inv_dt, grid_lo, box_len, periodic, s_pos, s_vel, s_acc,
 ):
     s = cuda.grid(1)
-    if s >= ids.shape[0]:
-        return
-    b = tag[s]
-    if b < 0:
-        return
-    kind = body_kind[b]
-    i = ids[s] - id0
-    if kind == PRESCRIBED:
-        for k in range(3):
-            s_pos[k, s] = wrap(ref_position[k, i] + body_disp[b, k], grid_lo[k], box_len[k],
-                               periodic[k])
-            s_vel[k, s] = body_vel[b, k]
-            s_acc[k, s] = body_acc[b, k]
-    elif kind == DEM:
-        j = sphere_of[i]
-        for k in range(3):
-            s_pos[k, s] = wrap(dem_pos[j, k], grid_lo[k], box_len[k], periodic[k])
-            v_new = dem_vel[j, k]
-            s_acc[k, s] = (v_new - s_vel[k, s]) * inv_dt
-            s_vel[k, s] = v_new
+    if s < ids.shape[0]:
+        update_solid_kinematics_row(
+            s, ids, tag, id0, ref_position, sphere_of, body_kind, body_disp, body_vel, body_acc,
+            dem_pos, dem_vel, inv_dt, grid_lo, box_len, periodic, s_pos, s_vel, s_acc)
 
 
 def update_solid_kinematics(
     ids, tag, id0, ref_position, sphere_of, body_kind, body_disp, body_vel, body_acc,
     dem_pos, dem_vel, inv_dt, grid_lo, box_len, periodic, s_pos, s_vel, s_acc,
 ) -> None:
-    """Position, velocity and acceleration of every solid particle from its body.
-
-    Prescribed: x = x_ref + d_b(t), v = v_b(t), a = a_b(t). DEM: x and v = v_g + omega x r of the
-    particle's sphere, a = (v^{n+1} - v^n) / dt (0 when inv_dt = 0). Walls (tag < 0) and fixed
-    bodies are left as they are. Periodic axes are wrapped.
-
-    Args:
-        ids, tag: (ns,) int64 persistent id and body index (-1 = wall) of each slot.
-        id0: smallest solid id. ref_position: (3, ns) [m] initial positions by local id.
-        sphere_of: (ns,) int64 DEM sphere of each local id (-1: none).
-        body_kind: (nb,) int64; body_disp, body_vel, body_acc: (nb, 3) [m], [m/s], [m/s^2].
-        dem_pos, dem_vel: (n_spheres, 3) [m], [m/s].
-        inv_dt: 1 / dt [1/s] of the step just taken, 0 to set a = 0.
-        grid_lo, box_len: (3,) [m]; periodic: (3,) int64.
-        s_pos, s_vel, s_acc: (3, ns) updated in place.
-    """
+    """Position, velocity and acceleration of every solid particle from its body (the rule and
+    the arguments of ``coupling.backends.cpu.update_solid_kinematics``)."""
     ns = ids.shape[0]
     if ns:
         _update_solid_kinematics_kernel[_blocks(ns), THREADS_PER_BLOCK](
@@ -106,14 +68,9 @@ def update_solid_kinematics(
 def _scatter_external_force_kernel(ids, tag, id0, sphere_of, body_kind, solid_force,
                                    external_force):
     s = cuda.grid(1)
-    if s >= ids.shape[0]:
-        return
-    b = tag[s]
-    if b < 0 or body_kind[b] != DEM:
-        return
-    j = sphere_of[ids[s] - id0]
-    for k in range(3):
-        external_force[j, k] = solid_force[k, s]
+    if s < ids.shape[0]:
+        scatter_external_force_row(s, ids, tag, id0, sphere_of, body_kind, solid_force,
+                                   external_force)
 
 
 def scatter_external_force(ids, tag, id0, sphere_of, body_kind, solid_force,
@@ -134,11 +91,8 @@ def scatter_external_force(ids, tag, id0, sphere_of, body_kind, solid_force,
 @cuda.jit
 def _scatter_by_id_kernel(ids, id0, slot_values, out):
     s = cuda.grid(1)
-    if s >= ids.shape[0]:
-        return
-    i = ids[s] - id0
-    for k in range(slot_values.shape[0]):
-        out[k, i] = slot_values[k, s]
+    if s < ids.shape[0]:
+        scatter_by_id_row(s, ids, id0, slot_values, out)
 
 
 def scatter_by_id(ids, id0, slot_values, out) -> None:
@@ -184,33 +138,9 @@ def _reduce_body_loads_kernel(
     force, torque,
 ):
     b = cuda.grid(1)
-    if b >= body_first.shape[0]:
-        return
-    fx = 0.0
-    fy = 0.0
-    fz = 0.0
-    tx = 0.0
-    ty = 0.0
-    tz = 0.0
-    for i in range(body_first[b], body_first[b] + body_count[b]):
-        rx = min_image(position_by_id[0, i] - body_center[b, 0], box_len[0], periodic[0])
-        ry = min_image(position_by_id[1, i] - body_center[b, 1], box_len[1], periodic[1])
-        rz = min_image(position_by_id[2, i] - body_center[b, 2], box_len[2], periodic[2])
-        f0 = force_by_id[0, i]
-        f1 = force_by_id[1, i]
-        f2 = force_by_id[2, i]
-        fx += f0
-        fy += f1
-        fz += f2
-        tx += ry * f2 - rz * f1
-        ty += rz * f0 - rx * f2
-        tz += rx * f1 - ry * f0
-    force[b, 0] = fx
-    force[b, 1] = fy
-    force[b, 2] = fz
-    torque[b, 0] = tx
-    torque[b, 1] = ty
-    torque[b, 2] = tz
+    if b < body_first.shape[0]:
+        reduce_body_loads_row(b, body_first, body_count, force_by_id, position_by_id, body_center,
+                              box_len, periodic, force, torque)
 
 
 def reduce_body_loads(
@@ -268,12 +198,9 @@ def _relax_velocity_fringe_kernel(
     f_pos, f_vel, target, axis, start, length, rise, rate_max, box_len, periodic, dt,
 ):
     a = cuda.grid(1)
-    if a >= f_pos.shape[1]:
-        return
-    rate = fringe_rate(f_pos[axis, a], start, length, rise, rate_max, box_len, periodic)
-    if rate > 0.0:
-        for k in range(3):
-            f_vel[k, a] = fringe_relaxed_velocity(f_vel[k, a], target[k], rate, dt)
+    if a < f_pos.shape[1]:
+        relax_velocity_fringe_row(a, f_pos, f_vel, target, axis, start, length, rise, rate_max,
+                                  box_len, periodic, dt)
 
 
 def relax_velocity_fringe(

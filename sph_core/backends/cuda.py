@@ -1,11 +1,13 @@
 """CUDA backend: numba-cuda loop shells over cell-sorted particles, gather form.
 
 The same kernel names and signatures as ``sph_core.backends.cpu``: each public function is a thin
-launch wrapper around a ``@cuda.jit`` kernel in which thread ``a`` updates particle ``a`` only and
-sums its neighbours cell by cell in the same order as the CPU loop, so float64 results agree with
-the CPU backend to round-off (bitwise under the simulator). The physics is not re-written: the pair
-terms are the functions of ``sph_core.kernel_math`` and ``sph_core.fluid_math`` compiled with
-``cuda.jit(device=True)``.
+launch wrapper around a ``@cuda.jit`` kernel in which thread ``a`` runs
+``kernel_rows.<kernel>_row(a, ...)``, the function the CPU loop runs in its iteration a, compiled
+here with ``cuda.jit(device=True)`` and this backend's neighbour walk ``neighbour_sum`` (below):
+thread ``a`` updates particle ``a`` only and sums its neighbours cell by cell over the 5^dim cells
+around it (unpruned; the minimum image per pair), so float64 results agree with the CPU backend to
+round-off (the CPU walk takes the cells of a row across a periodic seam in another order). The
+physics is not re-written.
 
 Arrays are device arrays (``numba.cuda`` DeviceNDArray) resident between steps; positions are
 (3, n), row k = coordinate k, so a warp reads consecutive addresses. Scalar constants are cast to
@@ -35,87 +37,81 @@ import math
 import numpy as np
 from numba import cuda, float64
 
-from particles import cuda as grid
-from particles.cuda import SCAN_THREADS, SIMULATOR, THREADS_PER_BLOCK  # noqa: F401 (re-exported)
-from sph_core import fluid_math, kernel_math
-from sph_core.backends import compile_composite
+from particles import cuda as particle_grid
+from sph_core.backends import kernel_rows
 from sph_core.kernel_math import SUPPORT_CELLS
 
+#: under the simulator, threads per block of the particle kernels, and of the scan and reduction
+#: kernels (a compile-time shared-array size): the particle grid's (``particles.cuda``)
+SIMULATOR = particle_grid.SIMULATOR
+THREADS_PER_BLOCK = particle_grid.THREADS_PER_BLOCK
+SCAN_THREADS = particle_grid.SCAN_THREADS
 #: blocks of the first reduction pass (grid-stride loop over the particles).
 REDUCE_BLOCKS = 4 if SIMULATOR else 256
 
-_device = grid.device_function
-kernel_w = _device(kernel_math.wendland_c2)
-kernel_dw_dr_over_r = _device(kernel_math.wendland_c2_dw_dr_over_r)
-tait_pressure = _device(fluid_math.tait_pressure)
-tait_density = _device(fluid_math.tait_density)
-pressure_pair_factor = _device(fluid_math.pressure_pair_factor)
-morris_viscous_factor = _device(fluid_math.morris_viscous_factor)
-delta_sph_factor = _device(fluid_math.delta_sph_factor)
-monaghan_viscous_factor = _device(fluid_math.monaghan_viscous_factor)
-solid_contact_weight = _device(fluid_math.solid_contact_weight)
-correction_pair_velocity = _device(fluid_math.correction_pair_velocity)
-hydrostatic_density = compile_composite(fluid_math.hydrostatic_density, _device,
-                                        {"tait_density": tait_density})
-fourtakas_diffusion_factor = compile_composite(fluid_math.fourtakas_diffusion_factor, _device,
-                                               {"hydrostatic_density": hydrostatic_density})
-shifting_pair_weight = _device(fluid_math.shifting_pair_weight)
-shift_displacement = _device(fluid_math.shift_displacement)
-pair_acceleration = compile_composite(fluid_math.pair_acceleration, _device, {
-    "pressure_pair_factor": pressure_pair_factor,
-    "monaghan_viscous_factor": monaghan_viscous_factor,
-    "morris_viscous_factor": morris_viscous_factor,
-})
+_device = particle_grid.device_function
+cell_coordinate = particle_grid.cell_coordinate
 
 
-@grid.device_function
-def cell_coord(x, lo, inv, n):
-    """Cell coordinate of x along one axis, clamped to [0, n-1]."""
-    c = int(math.floor((x - lo) * inv))
-    if c < 0:
-        return 0
-    if c >= n:
-        return n - 1
-    return c
+@particle_grid.device_function
+def cell_sum(acc, x, y, z, skip, c, cell_start, pos, pair, args, per_x, per_y, per_z, len_x,
+             len_y, len_z, support2):
+    """``acc`` folded with ``pair`` over the particles of cell c within the support but ``skip``."""
+    for b in range(cell_start[c], cell_start[c + 1]):
+        rx = min_image(x - pos[0, b], len_x, per_x)
+        ry = min_image(y - pos[1, b], len_y, per_y)
+        rz = min_image(z - pos[2, b], len_z, per_z)
+        r2 = rx * rx + ry * ry + rz * rz
+        if r2 >= support2 or b == skip:
+            continue
+        acc = pair(acc, b, rx, ry, rz, r2, args)
+    return acc
 
 
-@grid.device_function
-def neighbour_cell(c, d, n, periodic):
-    """Cell index c + d along one axis, wrapped when periodic, -1 when outside the grid."""
-    k = c + d
-    if k < 0:
-        return k + n if periodic else -1
-    if k >= n:
-        return k - n if periodic else -1
-    return k
+@particle_grid.device_function
+def neighbour_sum(acc, x, y, z, skip, grid, cell_start, pos, pair, args, cell_start2, pos2, pair2,
+                  args2):
+    """The cell walk: ``acc`` folded with ``pair`` over the neighbours of (x, y, z) cell by cell,
+    each cell's particles of the second family (``pair2``, unless None) after those of the first
+    (the contract in ``kernel_rows``)."""
+    (nx, ny, nz, per_x, per_y, per_z, len_x, len_y, len_z, lo_x, lo_y, lo_z, inv_x, inv_y, inv_z,
+     _, _, _, support2) = grid
+    cx = cell_coordinate(x, lo_x, inv_x, nx)
+    cy = cell_coordinate(y, lo_y, inv_y, ny)
+    cz = cell_coordinate(z, lo_z, inv_z, nz)
+    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
+        kz = neighbour_cell(cz, dz, nz, per_z)
+        if kz < 0 or (nz == 1 and dz != 0):
+            continue
+        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
+            ky = neighbour_cell(cy, dy, ny, per_y)
+            if ky < 0:
+                continue
+            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
+                kx = neighbour_cell(cx, dx, nx, per_x)
+                if kx < 0:
+                    continue
+                c = (kz * ny + ky) * nx + kx
+                acc = cell_sum(acc, x, y, z, skip, c, cell_start, pos, pair, args, per_x, per_y,
+                               per_z, len_x, len_y, len_z, support2)
+                if pair2 is not None:
+                    acc = cell_sum(acc, x, y, z, -1, c, cell_start2, pos2, pair2, args2, per_x,
+                                   per_y, per_z, len_x, len_y, len_z, support2)
+    return acc
 
 
-@grid.device_function
-def min_image(d, length, periodic):
-    """Minimum-image separation along a periodic axis."""
-    if periodic:
-        if d > 0.5 * length:
-            return d - length
-        if d < -0.5 * length:
-            return d + length
-    return d
+_rows = kernel_rows.compile_rows(_device, neighbour_sum, neighbour_sum)
+(neighbour_cell, min_image, walk_grid, pressure_row, solid_pressure_row, acceleration_row,
+ density_rate_row, kick_row, velocity_correction_row, drift_row, shifting_row, shift_row,
+ shepard_row, interpolation_row, solid_force_row, correction_force_row, porous_drag_row,
+ count_neighbours_row) = (_rows[name] for name in kernel_rows.BACKEND_NAMES)
 
 
 # ---- array management (the CPU backend has the same names) -------------------------------------
 
-def to_device(array: np.ndarray, dtype=None):
-    """Copy a host array to the device (C-contiguous, cast to ``dtype`` when given)."""
-    return cuda.to_device(np.ascontiguousarray(array, dtype=dtype))
-
-
-def to_host(array) -> np.ndarray:
-    """Copy a device array to a new host array."""
-    return array.copy_to_host()
-
-
-def zeros(shape, dtype=np.float64):
-    """A device array of zeros."""
-    return cuda.to_device(np.zeros(shape, dtype=dtype))
+to_device = particle_grid.to_device
+to_host = particle_grid.to_host
+zeros = particle_grid.zeros
 
 
 def empty(shape, dtype=np.float64):
@@ -128,11 +124,7 @@ def empty_like(array):
     return cuda.device_array(array.shape, dtype=array.dtype)
 
 
-def copy(array):
-    """A device copy of a device array (no host round trip)."""
-    out = cuda.device_array(array.shape, dtype=array.dtype)
-    out.copy_to_device(array)
-    return out
+copy = particle_grid.copy
 
 
 def synchronize() -> None:
@@ -155,10 +147,10 @@ def _real(like):
 
 # ---- cell sort (the particle-grid primitives of ``particles.cuda``, shared with the DEM stage) --
 
-compute_cell_ids = grid.compute_cell_ids
-gather_rows = grid.gather_rows
-gather_values = grid.gather_values
-gather_ids = grid.gather_ids
+compute_cell_ids = particle_grid.compute_cell_ids
+gather_rows = particle_grid.gather_rows
+gather_values = particle_grid.gather_values
+gather_ids = particle_grid.gather_ids
 
 
 def counting_sort(cell_id, n_cells, order, cell_start) -> None:
@@ -171,7 +163,8 @@ def counting_sort(cell_id, n_cells, order, cell_start) -> None:
         cell_start: (n_cells + 1,) int64 output; cell c holds sorted slots
             cell_start[c] .. cell_start[c+1]-1.
     """
-    grid.counting_sort(cell_id, cell_start[: n_cells + 1], grid.scratch("fill", n_cells), order)
+    particle_grid.counting_sort(cell_id, cell_start[: n_cells + 1],
+                                particle_grid.scratch("fill", n_cells), order)
 
 
 # ---- fluid state and interactions ----------------------------------------------------------------
@@ -180,7 +173,7 @@ def counting_sort(cell_id, n_cells, order, cell_start) -> None:
 def _pressure_kernel(rho, rho0, b_tait, p):
     i = cuda.grid(1)
     if i < rho.shape[0]:
-        p[i] = tait_pressure(rho[i], rho0, b_tait)
+        pressure_row(i, rho, rho0, b_tait, p)
 
 
 def compute_pressure(rho, rho0, b_tait, p) -> None:
@@ -198,73 +191,11 @@ def _solid_pressure_kernel(
     h, norm, gravity, rho0, b_tait, no_slip, s_p, s_rho, s_vel_visc,
 ):
     s = cuda.grid(1)
-    if s >= s_pos.shape[1]:
-        return
-    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
-    support2 = 4.0 * h * h
-    xs, ys, zs = s_pos[0, s], s_pos[1, s], s_pos[2, s]
-    cx = cell_coord(xs, grid_lo[0], grid_inv_cell[0], nx)
-    cy = cell_coord(ys, grid_lo[1], grid_inv_cell[1], ny)
-    cz = cell_coord(zs, grid_lo[2], grid_inv_cell[2], nz)
-    sum_w = 0.0
-    sum_pw = 0.0
-    sum_rx = 0.0
-    sum_ry = 0.0
-    sum_rz = 0.0
-    sum_vx = 0.0
-    sum_vy = 0.0
-    sum_vz = 0.0
-    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-        kz = neighbour_cell(cz, dz, nz, periodic[2])
-        if kz < 0 or (nz == 1 and dz != 0):
-            continue
-        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            ky = neighbour_cell(cy, dy, ny, periodic[1])
-            if ky < 0:
-                continue
-            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                kx = neighbour_cell(cx, dx, nx, periodic[0])
-                if kx < 0:
-                    continue
-                c = (kz * ny + ky) * nx + kx
-                for f in range(f_cell_start[c], f_cell_start[c + 1]):
-                    rx = min_image(xs - f_pos[0, f], box_len[0], periodic[0])
-                    ry = min_image(ys - f_pos[1, f], box_len[1], periodic[1])
-                    rz = min_image(zs - f_pos[2, f], box_len[2], periodic[2])
-                    r2 = rx * rx + ry * ry + rz * rz
-                    if r2 >= support2:
-                        continue
-                    w = kernel_w(math.sqrt(r2), h, norm)
-                    sum_w += w
-                    sum_pw += f_p[f] * w
-                    rw = f_rho[f] * w
-                    sum_rx += rw * rx
-                    sum_ry += rw * ry
-                    sum_rz += rw * rz
-                    sum_vx += f_vel[0, f] * w
-                    sum_vy += f_vel[1, f] * w
-                    sum_vz += f_vel[2, f] * w
-    p = 0.0
-    if sum_w > 0.0:
-        p = (
-            sum_pw
-            + (gravity[0] - s_acc[0, s]) * sum_rx
-            + (gravity[1] - s_acc[1, s]) * sum_ry
-            + (gravity[2] - s_acc[2, s]) * sum_rz
-        ) / sum_w
-        if p < 0.0:
-            p = 0.0
-    s_p[s] = p
-    s_rho[s] = tait_density(p, rho0, b_tait)
-    # Adami et al. (2012) no-slip: the viscous term sees the wall moving at 2 v_s - v~_s
-    if no_slip != 0 and sum_w > 0.0:
-        s_vel_visc[0, s] = 2.0 * s_vel[0, s] - sum_vx / sum_w
-        s_vel_visc[1, s] = 2.0 * s_vel[1, s] - sum_vy / sum_w
-        s_vel_visc[2, s] = 2.0 * s_vel[2, s] - sum_vz / sum_w
-    else:
-        s_vel_visc[0, s] = s_vel[0, s]
-        s_vel_visc[1, s] = s_vel[1, s]
-        s_vel_visc[2, s] = s_vel[2, s]
+    if s < s_pos.shape[1]:
+        grid = walk_grid(grid_lo, grid_inv_cell, grid_n, periodic, box_len, h)
+        solid_pressure_row(
+            s, grid, s_pos, s_vel, s_acc, f_pos, f_vel, f_rho, f_p, f_cell_start, h, norm, gravity,
+            rho0, b_tait, no_slip, s_p, s_rho, s_vel_visc)
 
 
 def compute_solid_pressure(
@@ -303,74 +234,11 @@ def _acceleration_kernel(
     h, norm, mu, alpha_av, c0, gravity, acc,
 ):
     a = cuda.grid(1)
-    if a >= f_pos.shape[1]:
-        return
-    if f_tag[a] != 0:
-        return  # a mirror ghost (sph_core.mirror)
-    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
-    support2 = 4.0 * h * h
-    xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
-    vxa, vya, vza = f_vel[0, a], f_vel[1, a], f_vel[2, a]
-    rho_a = f_rho[a]
-    p_a = f_p[a]
-    cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
-    cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
-    cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
-    ax = 0.0
-    ay = 0.0
-    az = 0.0
-    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-        kz = neighbour_cell(cz, dz, nz, periodic[2])
-        if kz < 0 or (nz == 1 and dz != 0):
-            continue
-        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            ky = neighbour_cell(cy, dy, ny, periodic[1])
-            if ky < 0:
-                continue
-            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                kx = neighbour_cell(cx, dx, nx, periodic[0])
-                if kx < 0:
-                    continue
-                c = (kz * ny + ky) * nx + kx
-                for b in range(f_cell_start[c], f_cell_start[c + 1]):
-                    rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
-                    ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
-                    rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
-                    r2 = rx * rx + ry * ry + rz * rz
-                    if r2 >= support2 or b == a:
-                        continue
-                    fw = kernel_dw_dr_over_r(math.sqrt(r2), h, norm)
-                    vx = vxa - f_vel[0, b]
-                    vy = vya - f_vel[1, b]
-                    vz = vza - f_vel[2, b]
-                    dax, day, daz = pair_acceleration(
-                        p_a, rho_a, f_p[b], f_rho[b], f_mass[b], rx, ry, rz, r2,
-                        vx, vy, vz, vx, vy, vz, fw, h, mu, alpha_av, c0,
-                    )
-                    ax += dax
-                    ay += day
-                    az += daz
-                for s in range(s_cell_start[c], s_cell_start[c + 1]):
-                    rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
-                    ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
-                    rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
-                    r2 = rx * rx + ry * ry + rz * rz
-                    if r2 >= support2:
-                        continue
-                    fw = kernel_dw_dr_over_r(math.sqrt(r2), h, norm)
-                    rho_s = s_rho[s]
-                    dax, day, daz = pair_acceleration(
-                        p_a, rho_a, s_p[s], rho_s, rho_s * s_volume[s], rx, ry, rz, r2,
-                        vxa - s_vel[0, s], vya - s_vel[1, s], vza - s_vel[2, s],
-                        vxa - s_vel_visc[0, s], vya - s_vel_visc[1, s], vza - s_vel_visc[2, s],
-                        fw, h, mu, alpha_av, c0,
-                    )
-                    ax += dax
-                    ay += day
-                    az += daz
-    acc[0, a] = ax + gravity[0]
-    acc[1, a] = ay + gravity[1]
-    acc[2, a] = az + gravity[2]
+    if a < f_pos.shape[1]:
+        grid = walk_grid(grid_lo, grid_inv_cell, grid_n, periodic, box_len, h)
+        acceleration_row(
+            a, grid, f_pos, f_vel, f_rho, f_p, f_mass, f_tag, f_cell_start, s_pos, s_vel,
+            s_vel_visc, s_rho, s_p, s_volume, s_cell_start, h, norm, mu, alpha_av, c0, gravity, acc)
 
 
 def compute_acceleration(
@@ -420,69 +288,12 @@ def _density_rate_kernel(
     h, norm, delta_coeff, hydrostatic, rho0, b_tait, gravity, drho_dt,
 ):
     a = cuda.grid(1)
-    if a >= f_pos.shape[1]:
-        return
-    if f_tag[a] != 0:
-        return  # a mirror ghost (sph_core.mirror)
-    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
-    support2 = 4.0 * h * h
-    xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
-    vxa, vya, vza = f_vel[0, a], f_vel[1, a], f_vel[2, a]
-    rho_a = f_rho[a]
-    cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
-    cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
-    cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
-    drho = 0.0
-    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-        kz = neighbour_cell(cz, dz, nz, periodic[2])
-        if kz < 0 or (nz == 1 and dz != 0):
-            continue
-        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            ky = neighbour_cell(cy, dy, ny, periodic[1])
-            if ky < 0:
-                continue
-            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                kx = neighbour_cell(cx, dx, nx, periodic[0])
-                if kx < 0:
-                    continue
-                c = (kz * ny + ky) * nx + kx
-                for b in range(f_cell_start[c], f_cell_start[c + 1]):
-                    rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
-                    ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
-                    rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
-                    r2 = rx * rx + ry * ry + rz * rz
-                    if r2 >= support2 or b == a:
-                        continue
-                    fw = kernel_dw_dr_over_r(math.sqrt(r2), h, norm)
-                    m_b = f_mass[b]
-                    drho += m_b * fw * (
-                        (vxa - f_vel[0, b]) * rx + (vya - f_vel[1, b]) * ry
-                        + (vza - f_vel[2, b]) * rz
-                    )
-                    if delta_coeff != 0.0:
-                        if hydrostatic != 0:
-                            psi = fourtakas_diffusion_factor(
-                                rho_a, f_rho[b], f_p[b],
-                                gravity[0] * rx + gravity[1] * ry + gravity[2] * rz, rho0,
-                                b_tait, r2, h,
-                            )
-                        else:
-                            psi = delta_sph_factor(rho_a, f_rho[b], r2, h)
-                        drho += delta_coeff * (m_b / f_rho[b]) * psi * fw * r2
-                for s in range(s_cell_start[c], s_cell_start[c + 1]):
-                    rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
-                    ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
-                    rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
-                    r2 = rx * rx + ry * ry + rz * rz
-                    if r2 >= support2:
-                        continue
-                    fw = kernel_dw_dr_over_r(math.sqrt(r2), h, norm)
-                    m_s = s_rho[s] * s_volume[s]
-                    drho += m_s * fw * (
-                        (vxa - s_vel[0, s]) * rx + (vya - s_vel[1, s]) * ry
-                        + (vza - s_vel[2, s]) * rz
-                    )
-    drho_dt[a] = drho
+    if a < f_pos.shape[1]:
+        grid = walk_grid(grid_lo, grid_inv_cell, grid_n, periodic, box_len, h)
+        density_rate_row(
+            a, grid, f_pos, f_vel, f_rho, f_p, f_mass, f_tag, f_cell_start, s_pos, s_vel, s_rho,
+            s_volume, s_cell_start, h, norm, delta_coeff, hydrostatic, rho0, b_tait, gravity,
+            drho_dt)
 
 
 def compute_density_rate(
@@ -530,77 +341,11 @@ def _shifting_kernel(
     shift,
 ):
     a = cuda.grid(1)
-    if a >= f_pos.shape[1]:
-        return
-    if f_tag[a] != 0:
-        shift[0, a] = 0.0  # a mirror ghost (sph_core.mirror)
-        shift[1, a] = 0.0
-        shift[2, a] = 0.0
-        return
-    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
-    support2 = 4.0 * h * h
-    xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
-    cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
-    cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
-    cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
-    sx = 0.0
-    sy = 0.0
-    sz = 0.0
-    gx = 0.0
-    gy = 0.0
-    gz = 0.0
-    div_r = 0.0
-    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-        kz = neighbour_cell(cz, dz, nz, periodic[2])
-        if kz < 0 or (nz == 1 and dz != 0):
-            continue
-        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            ky = neighbour_cell(cy, dy, ny, periodic[1])
-            if ky < 0:
-                continue
-            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                kx = neighbour_cell(cx, dx, nx, periodic[0])
-                if kx < 0:
-                    continue
-                c = (kz * ny + ky) * nx + kx
-                for b in range(f_cell_start[c], f_cell_start[c + 1]):
-                    rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
-                    ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
-                    rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
-                    r2 = rx * rx + ry * ry + rz * rz
-                    if r2 >= support2 or b == a:
-                        continue
-                    r = math.sqrt(r2)
-                    vfw = f_mass[b] / f_rho[b] * kernel_dw_dr_over_r(r, h, norm)
-                    vfs = vfw * shifting_pair_weight(kernel_w(r, h, norm), w_dx)
-                    sx += vfs * rx
-                    sy += vfs * ry
-                    sz += vfs * rz
-                    gx += vfw * rx
-                    gy += vfw * ry
-                    gz += vfw * rz
-                    div_r -= vfw * r2
-                for s in range(s_cell_start[c], s_cell_start[c + 1]):
-                    rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
-                    ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
-                    rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
-                    r2 = rx * rx + ry * ry + rz * rz
-                    if r2 >= support2:
-                        continue
-                    r = math.sqrt(r2)
-                    vfw = s_volume[s] * kernel_dw_dr_over_r(r, h, norm)
-                    vfs = vfw * shifting_pair_weight(kernel_w(r, h, norm), w_dx)
-                    sx += vfs * rx
-                    sy += vfs * ry
-                    sz += vfs * rz
-                    gx += vfw * rx
-                    gy += vfw * ry
-                    gz += vfw * rz
-                    div_r -= vfw * r2
-    dxa, dya, dza = shift_displacement(sx, sy, sz, gx, gy, gz, div_r, dim, coeff, max_shift)
-    shift[0, a] = dxa
-    shift[1, a] = dya
-    shift[2, a] = dza
+    if a < f_pos.shape[1]:
+        grid = walk_grid(grid_lo, grid_inv_cell, grid_n, periodic, box_len, h)
+        shifting_row(
+            a, grid, f_pos, f_rho, f_mass, f_tag, f_cell_start, s_pos, s_volume, s_cell_start, h,
+            norm, w_dx, dim, coeff, max_shift, shift)
 
 
 def compute_shifting(
@@ -634,16 +379,8 @@ def compute_shifting(
 @cuda.jit
 def _apply_shift_kernel(pos, shift, grid_lo, box_len, periodic):
     i = cuda.grid(1)
-    if i >= pos.shape[1]:
-        return
-    for k in range(3):
-        x = pos[k, i] + shift[k, i]
-        if periodic[k]:
-            if x < grid_lo[k]:
-                x += box_len[k]
-            elif x >= grid_lo[k] + box_len[k]:
-                x -= box_len[k]
-        pos[k, i] = x
+    if i < pos.shape[1]:
+        shift_row(i, pos, shift, grid_lo, box_len, periodic)
 
 
 def apply_shift(pos, shift, grid_lo, box_len, periodic) -> None:
@@ -657,9 +394,7 @@ def apply_shift(pos, shift, grid_lo, box_len, periodic) -> None:
 def _kick_kernel(vel, acc, dt):
     i = cuda.grid(1)
     if i < vel.shape[1]:
-        vel[0, i] += acc[0, i] * dt
-        vel[1, i] += acc[1, i] * dt
-        vel[2, i] += acc[2, i] * dt
+        kick_row(i, vel, acc, dt)
 
 
 def kick_velocity(vel, acc, dt) -> None:
@@ -675,59 +410,11 @@ def _velocity_correction_kernel(
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, share, mode,
 ):
     a = cuda.grid(1)
-    if a >= f_pos.shape[1]:
-        return
-    if f_tag[a] != 0:
-        return  # a mirror ghost (sph_core.mirror)
-    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
-    support2 = 4.0 * h * h
-    xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
-    cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
-    cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
-    cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
-    wsum = 0.0
-    dvx = 0.0
-    dvy = 0.0
-    dvz = 0.0
-    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-        kz = neighbour_cell(cz, dz, nz, periodic[2])
-        if kz < 0 or (nz == 1 and dz != 0):
-            continue
-        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            ky = neighbour_cell(cy, dy, ny, periodic[1])
-            if ky < 0:
-                continue
-            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                kx = neighbour_cell(cx, dx, nx, periodic[0])
-                if kx < 0:
-                    continue
-                c = (kz * ny + ky) * nx + kx
-                for s in range(s_cell_start[c], s_cell_start[c + 1]):
-                    rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
-                    ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
-                    rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
-                    r2 = rx * rx + ry * ry + rz * rz
-                    if r2 >= support2:
-                        continue
-                    r = math.sqrt(r2)
-                    alpha = solid_contact_weight(r, spacing)
-                    if alpha == 0.0:
-                        continue
-                    w = alpha * s_volume[s] * kernel_w(r, h, norm)
-                    wsum += w
-                    ex, ey, ez = correction_pair_velocity(
-                        w, s_vel[0, s] - f_vel[0, a], s_vel[1, s] - f_vel[1, a],
-                        s_vel[2, s] - f_vel[2, a], rx, ry, rz, r, mode)
-                    dvx += ex
-                    dvy += ey
-                    dvz += ez
-    scale = 1.0
-    if wsum > 1.0:
-        scale = 1.0 / wsum
-    share[a] = scale
-    f_vel[0, a] += scale * dvx
-    f_vel[1, a] += scale * dvy
-    f_vel[2, a] += scale * dvz
+    if a < f_pos.shape[1]:
+        grid = walk_grid(grid_lo, grid_inv_cell, grid_n, periodic, box_len, h)
+        velocity_correction_row(
+            a, grid, f_pos, f_vel, f_tag, s_pos, s_vel, s_volume, s_cell_start, h, norm, spacing,
+            share, mode)
 
 
 def apply_velocity_correction(
@@ -760,17 +447,8 @@ def apply_velocity_correction(
 @cuda.jit
 def _drift_kernel(pos, vel, rho, drho_dt, dt, grid_lo, box_len, periodic):
     i = cuda.grid(1)
-    if i >= pos.shape[1]:
-        return
-    rho[i] += drho_dt[i] * dt
-    for k in range(3):
-        x = pos[k, i] + vel[k, i] * dt
-        if periodic[k]:
-            if x < grid_lo[k]:
-                x += box_len[k]
-            elif x >= grid_lo[k] + box_len[k]:
-                x -= box_len[k]
-        pos[k, i] = x
+    if i < pos.shape[1]:
+        drift_row(i, pos, vel, rho, drho_dt, dt, grid_lo, box_len, periodic)
 
 
 def drift(pos, vel, rho, drho_dt, dt, grid_lo, box_len, periodic) -> None:
@@ -787,52 +465,11 @@ def _shepard_kernel(
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, rho_out,
 ):
     a = cuda.grid(1)
-    if a >= f_pos.shape[1]:
-        return
-    if f_tag[a] != 0:
-        return  # a mirror ghost (sph_core.mirror)
-    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
-    support2 = 4.0 * h * h
-    xa, ya, za = f_pos[0, a], f_pos[1, a], f_pos[2, a]
-    cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
-    cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
-    cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
-    num = 0.0
-    den = 0.0
-    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-        kz = neighbour_cell(cz, dz, nz, periodic[2])
-        if kz < 0 or (nz == 1 and dz != 0):
-            continue
-        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            ky = neighbour_cell(cy, dy, ny, periodic[1])
-            if ky < 0:
-                continue
-            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                kx = neighbour_cell(cx, dx, nx, periodic[0])
-                if kx < 0:
-                    continue
-                c = (kz * ny + ky) * nx + kx
-                for b in range(f_cell_start[c], f_cell_start[c + 1]):
-                    rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
-                    ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
-                    rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
-                    r2 = rx * rx + ry * ry + rz * rz
-                    if r2 >= support2:
-                        continue
-                    w = kernel_w(math.sqrt(r2), h, norm)
-                    num += f_mass[b] * w
-                    den += f_mass[b] / f_rho[b] * w
-                for s in range(s_cell_start[c], s_cell_start[c + 1]):
-                    rx = min_image(xa - s_pos[0, s], box_len[0], periodic[0])
-                    ry = min_image(ya - s_pos[1, s], box_len[1], periodic[1])
-                    rz = min_image(za - s_pos[2, s], box_len[2], periodic[2])
-                    r2 = rx * rx + ry * ry + rz * rz
-                    if r2 >= support2:
-                        continue
-                    w = kernel_w(math.sqrt(r2), h, norm)
-                    num += s_rho[s] * s_volume[s] * w
-                    den += s_volume[s] * w
-    rho_out[a] = num / den if den > 0.0 else f_rho[a]
+    if a < f_pos.shape[1]:
+        grid = walk_grid(grid_lo, grid_inv_cell, grid_n, periodic, box_len, h)
+        shepard_row(
+            a, grid, f_pos, f_rho, f_mass, f_tag, f_cell_start, s_pos, s_rho, s_volume,
+            s_cell_start, h, norm, rho_out)
 
 
 def shepard_density(
@@ -987,41 +624,11 @@ def _interpolate_kernel(
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, pressure_out, volume_fraction_out,
 ):
     i = cuda.grid(1)
-    if i >= points.shape[1]:
-        return
-    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
-    support2 = 4.0 * h * h
-    xa, ya, za = points[0, i], points[1, i], points[2, i]
-    cx = cell_coord(xa, grid_lo[0], grid_inv_cell[0], nx)
-    cy = cell_coord(ya, grid_lo[1], grid_inv_cell[1], ny)
-    cz = cell_coord(za, grid_lo[2], grid_inv_cell[2], nz)
-    sw = 0.0
-    spw = 0.0
-    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-        kz = neighbour_cell(cz, dz, nz, periodic[2])
-        if kz < 0 or (nz == 1 and dz != 0):
-            continue
-        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            ky = neighbour_cell(cy, dy, ny, periodic[1])
-            if ky < 0:
-                continue
-            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                kx = neighbour_cell(cx, dx, nx, periodic[0])
-                if kx < 0:
-                    continue
-                c = (kz * ny + ky) * nx + kx
-                for b in range(f_cell_start[c], f_cell_start[c + 1]):
-                    rx = min_image(xa - f_pos[0, b], box_len[0], periodic[0])
-                    ry = min_image(ya - f_pos[1, b], box_len[1], periodic[1])
-                    rz = min_image(za - f_pos[2, b], box_len[2], periodic[2])
-                    r2 = rx * rx + ry * ry + rz * rz
-                    if r2 >= support2:
-                        continue
-                    vw = f_mass[b] / f_rho[b] * kernel_w(math.sqrt(r2), h, norm)
-                    sw += vw
-                    spw += vw * f_p[b]
-    volume_fraction_out[i] = sw
-    pressure_out[i] = spw / sw if sw > 1e-12 else 0.0
+    if i < points.shape[1]:
+        grid = walk_grid(grid_lo, grid_inv_cell, grid_n, periodic, box_len, h)
+        interpolation_row(
+            i, grid, points, f_pos, f_rho, f_p, f_mass, f_cell_start, h, norm, pressure_out,
+            volume_fraction_out)
 
 
 def interpolate_fields(
@@ -1056,60 +663,11 @@ def _solid_forces_kernel(
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, mu, alpha_av, c0, force,
 ):
     s = cuda.grid(1)
-    if s >= s_pos.shape[1]:
-        return
-    if s_tag[s] < min_tag:
-        force[0, s] = 0.0
-        force[1, s] = 0.0
-        force[2, s] = 0.0
-        return
-    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
-    support2 = 4.0 * h * h
-    xs, ys, zs = s_pos[0, s], s_pos[1, s], s_pos[2, s]
-    rho_s = s_rho[s]
-    m_s = rho_s * s_volume[s]
-    cx = cell_coord(xs, grid_lo[0], grid_inv_cell[0], nx)
-    cy = cell_coord(ys, grid_lo[1], grid_inv_cell[1], ny)
-    cz = cell_coord(zs, grid_lo[2], grid_inv_cell[2], nz)
-    fx = 0.0
-    fy = 0.0
-    fz = 0.0
-    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-        kz = neighbour_cell(cz, dz, nz, periodic[2])
-        if kz < 0 or (nz == 1 and dz != 0):
-            continue
-        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            ky = neighbour_cell(cy, dy, ny, periodic[1])
-            if ky < 0:
-                continue
-            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                kx = neighbour_cell(cx, dx, nx, periodic[0])
-                if kx < 0:
-                    continue
-                c = (kz * ny + ky) * nx + kx
-                for f in range(f_cell_start[c], f_cell_start[c + 1]):
-                    # r and v of the pair as seen from the fluid particle (a = f, b = s)
-                    rx = min_image(f_pos[0, f] - xs, box_len[0], periodic[0])
-                    ry = min_image(f_pos[1, f] - ys, box_len[1], periodic[1])
-                    rz = min_image(f_pos[2, f] - zs, box_len[2], periodic[2])
-                    r2 = rx * rx + ry * ry + rz * rz
-                    if r2 >= support2:
-                        continue
-                    fw = kernel_dw_dr_over_r(math.sqrt(r2), h, norm)
-                    vxf, vyf, vzf = f_vel[0, f], f_vel[1, f], f_vel[2, f]
-                    dax, day, daz = pair_acceleration(
-                        f_p[f], f_rho[f], s_p[s], rho_s, m_s, rx, ry, rz, r2,
-                        vxf - s_vel[0, s], vyf - s_vel[1, s], vzf - s_vel[2, s],
-                        vxf - s_vel_visc[0, s], vyf - s_vel_visc[1, s], vzf - s_vel_visc[2, s],
-                        fw, h, mu, alpha_av, c0,
-                    )
-                    m_f = f_mass[f]
-                    fx -= m_f * dax
-                    fy -= m_f * day
-                    fz -= m_f * daz
-    force[0, s] = fx
-    force[1, s] = fy
-    force[2, s] = fz
+    if s < s_pos.shape[1]:
+        grid = walk_grid(grid_lo, grid_inv_cell, grid_n, periodic, box_len, h)
+        solid_force_row(
+            s, grid, s_pos, s_vel, s_vel_visc, s_rho, s_p, s_volume, s_tag, min_tag, f_pos, f_vel,
+            f_rho, f_p, f_mass, f_cell_start, h, norm, mu, alpha_av, c0, force)
 
 
 def compute_solid_forces(
@@ -1147,53 +705,11 @@ def _correction_forces_kernel(
     grid_lo, grid_inv_cell, grid_n, periodic, box_len, h, norm, spacing, dt, force, mode,
 ):
     s = cuda.grid(1)
-    if s >= s_pos.shape[1] or s_tag[s] < min_tag:
-        return
-    nx, ny, nz = grid_n[0], grid_n[1], grid_n[2]
-    support2 = 4.0 * h * h
-    xs, ys, zs = s_pos[0, s], s_pos[1, s], s_pos[2, s]
-    cx = cell_coord(xs, grid_lo[0], grid_inv_cell[0], nx)
-    cy = cell_coord(ys, grid_lo[1], grid_inv_cell[1], ny)
-    cz = cell_coord(zs, grid_lo[2], grid_inv_cell[2], nz)
-    fx = 0.0
-    fy = 0.0
-    fz = 0.0
-    for dz in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-        kz = neighbour_cell(cz, dz, nz, periodic[2])
-        if kz < 0 or (nz == 1 and dz != 0):
-            continue
-        for dy in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-            ky = neighbour_cell(cy, dy, ny, periodic[1])
-            if ky < 0:
-                continue
-            for dx in range(-SUPPORT_CELLS, SUPPORT_CELLS + 1):
-                kx = neighbour_cell(cx, dx, nx, periodic[0])
-                if kx < 0:
-                    continue
-                c = (kz * ny + ky) * nx + kx
-                for f in range(f_cell_start[c], f_cell_start[c + 1]):
-                    rx = min_image(f_pos[0, f] - xs, box_len[0], periodic[0])
-                    ry = min_image(f_pos[1, f] - ys, box_len[1], periodic[1])
-                    rz = min_image(f_pos[2, f] - zs, box_len[2], periodic[2])
-                    r2 = rx * rx + ry * ry + rz * rz
-                    if r2 >= support2:
-                        continue
-                    r = math.sqrt(r2)
-                    alpha = solid_contact_weight(r, spacing)
-                    if alpha == 0.0:
-                        continue
-                    w = f_share[f] * (alpha * s_volume[s] * kernel_w(r, h, norm))
-                    m_f = f_mass[f]
-                    jx, jy, jz = correction_pair_velocity(
-                        m_f * w, s_vel[0, s] - f_vel_pred[0, f],
-                        s_vel[1, s] - f_vel_pred[1, f], s_vel[2, s] - f_vel_pred[2, f],
-                        rx, ry, rz, r, mode)
-                    fx -= jx / dt
-                    fy -= jy / dt
-                    fz -= jz / dt
-    force[0, s] += fx
-    force[1, s] += fy
-    force[2, s] += fz
+    if s < s_pos.shape[1]:
+        grid = walk_grid(grid_lo, grid_inv_cell, grid_n, periodic, box_len, h)
+        correction_force_row(
+            s, grid, s_pos, s_vel, s_volume, s_tag, min_tag, f_pos, f_vel_pred, f_mass, f_share,
+            f_cell_start, h, norm, spacing, dt, force, mode)
 
 
 def add_solid_correction_forces(
@@ -1222,25 +738,15 @@ def add_solid_correction_forces(
 
 
 # ---- porous zones (sph_core.porous): Darcy-Forchheimer drag, implicit --------------------------
-porous_zone_index = _device(fluid_math.porous_zone_index)
-porous_drag_velocity = _device(fluid_math.porous_drag_velocity)
 
 
 @cuda.jit
 def _porous_drag_kernel(f_pos, f_vel, f_tag, zone_box, zone_profile, zone_vertices, zone_coef,
                         vertical, dt):
     i = cuda.grid(1)
-    if i >= f_pos.shape[1] or f_tag[i] != 0:
-        return
-    k = porous_zone_index(f_pos[0, i], f_pos[1, i], f_pos[2, i], zone_box, zone_profile,
-                          zone_vertices, vertical)
-    if k < 0:
-        return
-    vx, vy, vz = porous_drag_velocity(f_vel[0, i], f_vel[1, i], f_vel[2, i], zone_coef[k, 0],
-                                      zone_coef[k, 1], dt)
-    f_vel[0, i] = vx
-    f_vel[1, i] = vy
-    f_vel[2, i] = vz
+    if i < f_pos.shape[1]:
+        porous_drag_row(
+            i, f_pos, f_vel, f_tag, zone_box, zone_profile, zone_vertices, zone_coef, vertical, dt)
 
 
 def apply_porous_drag(f_pos, f_vel, f_tag, zone_box, zone_profile, zone_vertices, zone_coef,
