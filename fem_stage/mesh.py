@@ -41,6 +41,8 @@ class StructureMesh:
     volume_groups: dict[str, int]
     bbox: tuple[float, float, float, float, float, float]
     _spaces: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
+    #: factorised stiffness operators of ``solver.solve``, by what the stiffness depends on
+    operators: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
     def space(self, element: tuple) -> dolfinx.fem.FunctionSpace:
         """The function space of ``element`` (e.g. ``("DG", 0)``) on this mesh, built once.

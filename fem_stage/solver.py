@@ -301,6 +301,69 @@ def rigid_body_modes(V: dolfinx.fem.FunctionSpace) -> PETSc.NullSpace:
     return ns
 
 
+@dataclasses.dataclass
+class _Operator:
+    """The assembled stiffness of one structure and its linear solver, set up (for LU:
+    factorised) on the first solve and reused by every later one with the same stiffness."""
+
+    a_form: object
+    bcs: list
+    A: object
+    ksp: object
+    method: str
+
+    @classmethod
+    def build(cls, sol: Solution, v, rollers) -> _Operator:
+        """Assemble the bilinear form of ``sol`` (materials, support, rollers) and its solver."""
+        smesh, V, options, support = sol.smesh, sol.V, sol.options, sol.support
+        mesh, comm = smesh.mesh, smesh.comm
+        du = ufl.TrialFunction(V)
+        a = ufl.inner(sol.sigma(du), ufl.sym(ufl.grad(v))) * ufl.dx
+        support_tag = FACET_TAGS[support.group]
+        bcs = []
+        if support.kind == "winkler":
+            n = ufl.FacetNormal(mesh)
+            kn, kt = _winkler_constants(sol)
+            dun, vn = ufl.dot(du, n), ufl.dot(v, n)
+            a = a + (kn * dun * vn + kt * ufl.dot(du - dun * n, v - vn * n)) * sol.ds()(support_tag)
+        elif support.kind == "fixed":
+            facets = smesh.facet_tags.find(support_tag)
+            dofs = dolfinx.fem.locate_dofs_topological(V, 2, facets)
+            bcs.append(dolfinx.fem.dirichletbc(np.zeros(3, dtype=PETSc.ScalarType), dofs, V))
+        for group, comp in rollers:
+            facets = smesh.facet_tags.find(FACET_TAGS[group])
+            dofs = dolfinx.fem.locate_dofs_topological(V.sub(comp), 2, facets)
+            bcs.append(dolfinx.fem.dirichletbc(PETSc.ScalarType(0.0), dofs, V.sub(comp)))
+        a_form = dolfinx.fem.form(a)
+        A = dolfinx.fem.petsc.assemble_matrix(a_form, bcs=bcs)
+        A.assemble()
+        method = options.method
+        if method == "auto":
+            method = "lu" if sol.num_dofs <= options.lu_max_dofs else "cg"
+        prefix = f"fem_stage_{next(_PREFIX)}_"
+        ksp = PETSc.KSP().create(comm)
+        ksp.setOptionsPrefix(prefix)
+        ksp.setOperators(A)
+        opts = PETSc.Options()
+        if method == "lu":
+            settings = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
+        else:
+            A.setNearNullSpace(rigid_body_modes(V))
+            settings = {
+                "ksp_type": "cg", "ksp_rtol": options.rtol, "ksp_max_it": options.max_iterations,
+                "pc_type": "gamg", "pc_gamg_type": "agg", "pc_gamg_agg_nsmooths": 1,
+                "pc_gamg_threshold": 0.02, "pc_gamg_square_graph": 1,
+                "mg_levels_ksp_type": "chebyshev", "mg_levels_pc_type": "jacobi",
+                "mg_levels_ksp_chebyshev_esteig_steps": 20,
+            }
+        for k, val in settings.items():
+            opts[prefix + k] = val
+        ksp.setFromOptions()
+        for k in settings:
+            del opts[prefix + k]
+        return cls(a_form, bcs, A, ksp, method)
+
+
 MOUND_DEFAULT = Material(youngs_modulus_pa=1.0e8, poisson_ratio=0.3, density_kg_m3=0.0,
                          compressive_strength_pa=1.0e9, tensile_strength_pa=1.0e9)
 
@@ -372,72 +435,36 @@ def solve(
     sol = Solution(smesh, V, u, lam, mu, rho, materials, list(loads), terms, support, options,
                    "", 0, {}, V.dofmap.index_map.size_global * 3)
 
-    du, v = ufl.TrialFunction(V), ufl.TestFunction(V)
-    a = ufl.inner(sol.sigma(du), ufl.sym(ufl.grad(v))) * ufl.dx
-    support_tag = FACET_TAGS[support.group]
-    bcs = []
-    if support.kind == "winkler":
-        n = ufl.FacetNormal(mesh)
-        kn, kt = _winkler_constants(sol)
-        dun, vn = ufl.dot(du, n), ufl.dot(v, n)
-        a = a + (kn * dun * vn + kt * ufl.dot(du - dun * n, v - vn * n)) * sol.ds()(support_tag)
-    elif support.kind == "fixed":
-        facets = smesh.facet_tags.find(support_tag)
-        dofs = dolfinx.fem.locate_dofs_topological(V, 2, facets)
-        bcs.append(dolfinx.fem.dirichletbc(np.zeros(3, dtype=PETSc.ScalarType), dofs, V))
-    for group, comp in rollers:
-        facets = smesh.facet_tags.find(FACET_TAGS[group])
-        dofs = dolfinx.fem.locate_dofs_topological(V.sub(comp), 2, facets)
-        bcs.append(dolfinx.fem.dirichletbc(PETSc.ScalarType(0.0), dofs, V.sub(comp)))
+    v = ufl.TestFunction(V)
+    # the stiffness (and its factorisation) depends on the mesh, materials, support, rollers and
+    # the discretisation, not on the loads: a run checks one structure many times, and the LU
+    # factorisation was 60-80 % of a check (34,815 dofs: 1.3-2.3 s of 1.9-2.9 s)
+    key = (material, mound_material, support, tuple(rollers),
+           dataclasses.replace(options, self_weight=False))
+    operator = smesh.operators.get(key)
+    comm.Barrier()
+    t0 = time.perf_counter()
+    if operator is None:
+        operator = _Operator.build(sol, v, rollers)
+        smesh.operators[key] = operator
     L = _rhs(sol, v)
     if L == 0:
         L = ufl.dot(dolfinx.fem.Constant(mesh, np.zeros(3, dtype=PETSc.ScalarType)), v) * ufl.dx(domain=mesh)
-
-    comm.Barrier()
-    t0 = time.perf_counter()
-    a_form, L_form = dolfinx.fem.form(a), dolfinx.fem.form(L)
-    A = dolfinx.fem.petsc.assemble_matrix(a_form, bcs=bcs)
-    A.assemble()
-    b = dolfinx.fem.petsc.assemble_vector(L_form)
-    dolfinx.fem.petsc.apply_lifting(b, [a_form], bcs=[bcs])
+    b = dolfinx.fem.petsc.assemble_vector(dolfinx.fem.form(L))
+    dolfinx.fem.petsc.apply_lifting(b, [operator.a_form], bcs=[operator.bcs])
     b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-    dolfinx.fem.petsc.set_bc(b, bcs)
+    dolfinx.fem.petsc.set_bc(b, operator.bcs)
     t_assemble = time.perf_counter() - t0
 
-    method = options.method
-    if method == "auto":
-        method = "lu" if sol.num_dofs <= options.lu_max_dofs else "cg"
-    prefix = f"fem_stage_{next(_PREFIX)}_"
-    ksp = PETSc.KSP().create(comm)
-    ksp.setOptionsPrefix(prefix)
-    ksp.setOperators(A)
-    opts = PETSc.Options()
-    if method == "lu":
-        settings = {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
-    else:
-        ns = rigid_body_modes(V)
-        A.setNearNullSpace(ns)
-        settings = {
-            "ksp_type": "cg", "ksp_rtol": options.rtol, "ksp_max_it": options.max_iterations,
-            "pc_type": "gamg", "pc_gamg_type": "agg", "pc_gamg_agg_nsmooths": 1,
-            "pc_gamg_threshold": 0.02, "pc_gamg_square_graph": 1,
-            "mg_levels_ksp_type": "chebyshev", "mg_levels_pc_type": "jacobi",
-            "mg_levels_ksp_chebyshev_esteig_steps": 20,
-        }
-    for k, val in settings.items():
-        opts[prefix + k] = val
-    ksp.setFromOptions()
-    for k in settings:
-        del opts[prefix + k]
     comm.Barrier()
     t1 = time.perf_counter()
+    ksp = operator.ksp
     ksp.solve(b, u.x.petsc_vec)
     u.x.scatter_forward()
     t_solve = time.perf_counter() - t1
+    method = operator.method
     reason = ksp.getConvergedReason()
     iterations = max(1, ksp.getIterationNumber())
-    ksp.destroy()
-    A.destroy()
     b.destroy()
     if reason < 0:
         raise RuntimeError(f"linear solver ({method}) did not converge: PETSc reason {reason}")
