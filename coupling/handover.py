@@ -34,6 +34,12 @@ index, as in ``fem_stage.results.cell_results``):
 4. Particle velocities are the structure's rigid motion v + omega x (x - c), shifted uniformly so
    that the linear momentum equals the structure's, M v + omega x M (x_com - c), to round-off.
 
+5. Jointed structures (``Joints``, masonry and blockwork): the quadruples that a joint plane cuts
+   (their particles in two blocks, ``handover_math.joint_elements``) keep the material's f_t,
+   f_c and G_f, the bond of the joints; all others get the units' strengths, so that the
+   blocks stay whole and the body fails along its joints (Lemos 2007). The FEM check is
+   isotropic and uses the joints' strength: the weakest plane governs it.
+
 The FEM criterion ``max(rankine, mohr_coulomb)`` and the DEM ``mohr_coulomb`` criterion flag the
 same states as failed (the Mohr-Coulomb index with tension cut-off is never below sigma1/f_t), and
 agree in value wherever the governing index is positive.
@@ -42,6 +48,8 @@ References:
     Nishiura, D., Sakaguchi, H., Aikawa, A. (2017). Development of viscoelastic multi-body simulation
     and impact response analysis of a ballasted railway track under cyclic loading. Materials 10(6),
     615, doi:10.3390/ma10060615 (QDEM on an FCC lattice, E and nu as direct inputs).
+    Lemos, J. V. (2007). Discrete element modeling of masonry structures. Int. J. Archit. Herit.
+    1(2), 190-213, doi:10.1080/15583050601176868 (rigid or deformable units, failure in joints).
 """
 
 from __future__ import annotations
@@ -104,6 +112,29 @@ class HandoverMaterial:
 
 
 @dataclass(frozen=True)
+class Joints:
+    """Joint planes of a masonry or blockwork structure and the strength of its units.
+
+    The joints' own strength is the material's (``HandoverMaterial``: f_t, f_c, G_f of the
+    bond); the units between them are stronger.
+
+    Attributes:
+        spacing: (3,) block size along x, y, z, measured from the structure's lower corner;
+            0 = no joints along that axis [m].
+        offset: (3,) shift of the joint planes in every odd course (blocks counted along z), a
+            running bond; the z entry is unused [m].
+        unit_tensile_strength: f_t of the units [Pa]; unit_compressive_strength: f_c [Pa].
+        unit_fracture_energy: G_f of the units [J/m^2].
+    """
+
+    spacing: tuple[float, float, float]
+    offset: tuple[float, float, float]
+    unit_tensile_strength: float
+    unit_compressive_strength: float
+    unit_fracture_energy: float
+
+
+@dataclass(frozen=True)
 class Handover:
     """A QDEM body ready to be added to a ``DemSystem``.
 
@@ -124,6 +155,9 @@ class Handover:
         residual_strength_fraction: f_t and f_c of a failed quadruple / the material's [-];
             0: failed quadruples are removed.
         transfer: the failure-transfer report (``build_handover``), JSON-able.
+        joints: the joint planes and unit strengths (None: one material throughout).
+        joint: True for quadruples a joint plane cuts (they keep the material's strengths;
+            the others get the units'), (m,); all False without ``joints``.
     """
 
     lattice: Lattice
@@ -143,6 +177,8 @@ class Handover:
     failed: np.ndarray
     residual_strength_fraction: float
     transfer: dict
+    joints: Joints | None = None
+    joint: np.ndarray | None = None
 
     def failure(self) -> FailureCriterion:
         """The DEM criterion equal to the FEM one (Mohr-Coulomb with tension cut-off), with the
@@ -204,6 +240,7 @@ def build_handover(
     residual_strength_fraction: float = 0.0,
     sample_levels: int = 1,
     tolerance: float = 1e-9,
+    joints: Joints | None = None,
 ) -> Handover:
     """Re-discretise a structure as a QDEM lattice and transfer its FEM failure map by overlap.
 
@@ -236,6 +273,9 @@ def build_handover(
         sample_levels: midpoint-refinement levels of the sample rule, 8**levels points per
             tetrahedron (``handover_math.refined_barycentric``) [-].
         tolerance: barycentric tolerance of the inside test [-].
+        joints: joint planes and unit strengths (``Joints``); the planes are placed in the
+            structure's frame and read on the lattice through the same affine map as the
+            failure map, so an inset lattice keeps the blocks' share of the body.
 
     Returns:
         The :class:`Handover`. ``transfer`` reports ``failed_cells`` (count) and
@@ -249,7 +289,10 @@ def build_handover(
         ``quadruples_removed``, ``quadruples_weakened``, ``removed_volume_m3`` (lattice volume
         of the quadruples that took the failure) and ``removed_volume_fraction`` (of the lattice
         volume); ``quadruple_volume_m3`` (the largest quadruple, the resolution of the transfer);
-        ``sample_points_per_tetrahedron``; ``residual_strength_fraction``.
+        ``sample_points_per_tetrahedron``; ``residual_strength_fraction``; with ``joints``
+        also ``joint_elements`` and ``unit_elements`` (quadruples of each kind, failed ones
+        included), ``joint_elements_failed``, ``blocks`` (blocks holding a particle),
+        ``joint_spacing_m``, ``joint_offset_m`` and the unit strengths.
 
     Raises:
         HandoverError: spacing not positive, residual strength fraction outside [0, 1), or no
@@ -312,6 +355,25 @@ def build_handover(
         mapped, map_locator = structure.vertices, locator
     failed_q, transfer = _transfer(mapped, structure.cells, is_failed, volume, map_locator, pos,
                                    tets, quad_volume, spacing, sample_levels, tolerance)
+    joint = np.zeros(len(tets), dtype=bool)
+    if joints is not None:
+        # the particles in the structure's frame (the inverse of the map above)
+        own = box_lo + (pos - lo) * ((box_hi - box_lo) / (hi - lo))
+        extent = box_hi - box_lo
+        joint = handover_math.joint_elements(own, tets, box_lo, joints.spacing, joints.offset,
+                                             extent=extent)
+        block = handover_math.block_index(own, box_lo, np.asarray(joints.spacing, float),
+                                          np.asarray(joints.offset, float), 2, extent)
+        transfer.update({
+            "joint_elements": int(joint.sum()), "unit_elements": int((~joint).sum()),
+            "joint_elements_failed": int((joint & failed_q).sum()),
+            "blocks": int(len(np.unique(block, axis=0))),
+            "joint_spacing_m": [float(v) for v in joints.spacing],
+            "joint_offset_m": [float(v) for v in joints.offset],
+            "unit_tensile_strength_pa": float(joints.unit_tensile_strength),
+            "unit_compressive_strength_pa": float(joints.unit_compressive_strength),
+            "unit_fracture_energy_j_m2": float(joints.unit_fracture_energy),
+        })
     weakened = residual_strength_fraction > 0.0
     transfer.update({
         "quadruples_removed": 0 if weakened else int(failed_q.sum()),
@@ -333,7 +395,7 @@ def build_handover(
         lattice, structure.original[tet_cell_local], intact, rho * v_fem / v_lat,
         v_fem / v_lat, mass, momentum, com, velocity, omega, center, material, step,
         float(volume[is_failed].sum()) / v_fem, failed_q, float(residual_strength_fraction),
-        transfer,
+        transfer, joints, joint,
     )
 
 
@@ -494,10 +556,13 @@ def add_handover_body(
 
 
 def activate_handover(dem: DemSystem, body: int, handover: Handover) -> dict:
-    """Set the rigid-motion velocities and remove (or weaken) the failed quadruples.
+    """Set the rigid-motion velocities, the units' strengths, and remove (or weaken) the failed
+    quadruples.
 
-    Runs ``dem.finalize()`` first. With ``residual_strength_fraction`` > 0 the failed quadruples
-    stay bonded and their f_t and f_c are scaled by it (on either backend).
+    Runs ``dem.finalize()`` first. With ``joints`` the quadruples inside a block get the units'
+    f_t, f_c and G_f (``DemSystem.set_strengths``, on either backend); the joint ones keep the
+    material's. With ``residual_strength_fraction`` > 0 the failed quadruples stay bonded and
+    their f_t and f_c are scaled by it (on either backend).
 
     Args:
         dem: the DEM system holding the body.
@@ -528,10 +593,15 @@ def activate_handover(dem: DemSystem, body: int, handover: Handover) -> dict:
         # public name yet; the DEM stage is asked for one (``break_quadruples``).
         remove = getattr(dem, "break_quadruples", None) or dem._remove_elements
         remove(broken)
+    j = handover.joints
+    if j is not None:  # host and device arrays alike (``DemSystem.set_strengths``)
+        dem.set_strengths(elements[~handover.joint], j.unit_tensile_strength,
+                          j.unit_compressive_strength, j.unit_fracture_energy)
     weak = elements[handover.failed & handover.intact]
     if weak.size:  # host and device arrays alike (``DemSystem.scale_strengths``)
         dem.scale_strengths(weak, handover.residual_strength_fraction)
-        dem.set_ultimate_index()  # kappa_u depends on f_t
+    if j is not None or weak.size:
+        dem.set_ultimate_index()  # kappa_u depends on f_t and G_f
     dem.compute_forces()
     mass = float(masses.sum())
     momentum = (masses[:, None] * velocity[ids]).sum(axis=0)

@@ -473,3 +473,77 @@ def separating_removals(
     out = np.zeros(len(t), dtype=bool)
     out[quad[lose]] = True
     return out
+
+
+def block_index(points: np.ndarray, origin: np.ndarray, spacing: np.ndarray,
+                offset: np.ndarray, course_axis: int, extent=None) -> np.ndarray:
+    """Index of the block (masonry unit) holding each point, per axis.
+
+    The joint planes along axis a lie at ``origin[a] + k spacing[a]`` (k integer); in every odd
+    course (the blocks counted along ``course_axis``, between two bed joints) they are shifted by
+    ``offset[a]`` (a running bond: head joints staggered from course to course). A point on a
+    plane (within 1e-9 of the spacing) belongs to the block above it. Along an axis without
+    joints (``spacing`` 0) every point is in block 0. With ``extent`` a point on the far face
+    (or past the last plane inside the structure) belongs to the last block, not to a block of
+    its own.
+
+    Args:
+        points: (n, 3) positions [m].
+        origin: (3,) a corner of the structure, where the first planes lie [m].
+        spacing: (3,) block size along each axis, 0 = no joints along it [m].
+        offset: (3,) shift of the joints in odd courses [m] (``offset[course_axis]`` unused).
+        course_axis: the axis normal to the bed joints (the vertical).
+        extent: (3,) size of the structure from ``origin`` [m]; None = unbounded.
+
+    Returns:
+        (n, 3) int64 block indices.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    out = np.zeros(points.shape, dtype=np.int64)
+    tol = 1e-9
+
+    def along(a: int, shift: np.ndarray) -> np.ndarray:
+        if spacing[a] <= 0.0:
+            return np.zeros(len(points), dtype=np.int64)
+        index = np.floor((points[:, a] - origin[a] - shift) / spacing[a] + tol).astype(np.int64)
+        if extent is not None:  # the planes strictly inside, origin + shift + k s < extent
+            last = np.ceil((extent[a] - shift) / spacing[a] - tol).astype(np.int64) - 1
+            index = np.minimum(index, last)
+        return index
+
+    out[:, course_axis] = along(course_axis, np.zeros(len(points)))
+    odd = (out[:, course_axis] % 2).astype(np.float64)
+    for a in range(3):
+        if a != course_axis:
+            out[:, a] = along(a, odd * offset[a])
+    return out
+
+
+def joint_elements(points: np.ndarray, tets: np.ndarray, origin, spacing, offset=(0.0, 0.0, 0.0),
+                   course_axis: int = 2, extent=None) -> np.ndarray:
+    """Quadruples whose particles lie in two or more blocks: the ones a joint plane cuts.
+
+    Discrete-element masonry: the units stay whole and the structure fails along its joints
+    (Lemos 2007; Lourenco 1996). On a lattice the joint is the layer of quadruples that bond
+    particles of different blocks (``block_index``); once those fail, the blocks are separate
+    bodies by construction (no other quadruple joins two blocks).
+
+    Args:
+        points: (n, 3) lattice particles [m]; tets: (m, 4) quadruples.
+        origin, spacing, offset, course_axis, extent: the joint planes (``block_index``).
+
+    Returns:
+        (m,) bool, True for a joint quadruple.
+
+    References:
+        Lemos, J. V. (2007). Discrete element modeling of masonry structures. Int. J. Archit.
+        Herit. 1(2), 190-213, doi:10.1080/15583050601176868.
+        Lourenco, P. B. (1996). Computational strategies for masonry structures. PhD thesis,
+        TU Delft, ISBN 90-407-1221-2.
+    """
+    block = block_index(points, np.asarray(origin, dtype=np.float64),
+                        np.asarray(spacing, dtype=np.float64),
+                        np.asarray(offset, dtype=np.float64), course_axis,
+                        None if extent is None else np.asarray(extent, dtype=np.float64))
+    per_tet = block[np.asarray(tets, dtype=np.int64)]  # (m, 4, 3)
+    return np.any(per_tet != per_tet[:, :1], axis=(1, 2))

@@ -51,13 +51,48 @@ class Fracture:
             raise InputError(f"scale_strengths: fraction must be in [0, 1], got {fraction!r}")
         elements = np.asarray(elements, dtype=np.int64)
         for name in ("element_tensile_strength", "element_compressive_strength"):
-            values = self.host(name)
-            if self.on_device:
-                values = values.copy()
+            values = np.array(self.host(name), copy=True)
             values[elements] *= fraction
-            if self.on_device:
-                self._host_static[name] = values
-                getattr(self, name).copy_to_device(values)
+            self._write_static(name, values)
+
+    def set_strengths(self, elements, tensile: float, compressive: float,
+                      fracture_energy: float | None = None) -> None:
+        """Give the quadruples ``elements`` other strengths (the units of a jointed body).
+
+        Host and device arrays alike, as ``scale_strengths``; call ``set_ultimate_index`` after
+        it (kappa_u follows f_t and G_f).
+
+        Args:
+            elements: quadruple indices, shape (k,).
+            tensile: f_t [Pa]; compressive: f_c [Pa] (both > 0).
+            fracture_energy: G_f [J/m^2] (>= 0); None keeps each quadruple's.
+        """
+        self.finalize()
+        if not (tensile > 0.0 and compressive > 0.0 and np.isfinite(tensile)
+                and np.isfinite(compressive)):
+            raise InputError(f"set_strengths: f_t and f_c must be finite and > 0, got {tensile!r}, "
+                             f"{compressive!r}")
+        if fracture_energy is not None and not (fracture_energy >= 0.0
+                                                and np.isfinite(fracture_energy)):
+            raise InputError(f"set_strengths: G_f must be finite and >= 0, got "
+                             f"{fracture_energy!r}")
+        elements = np.asarray(elements, dtype=np.int64)
+        for name, value in (("element_tensile_strength", tensile),
+                            ("element_compressive_strength", compressive)):
+            values = np.array(self.host(name), copy=True)
+            values[elements] = value
+            self._write_static(name, values)
+        if fracture_energy is not None:  # host only (``set_ultimate_index`` reads it)
+            self.element_fracture_energy[elements] = fracture_energy
+
+    def _write_static(self, name: str, values: np.ndarray) -> None:
+        """Replace a static array after ``finalize``: its host copy and, on the GPU, the device
+        array (one upload)."""
+        if self.on_device:
+            self._host_static[name] = values
+            getattr(self, name).copy_to_device(values)
+        else:
+            getattr(self, name)[:] = values
 
     def fragments(self) -> list[Fragment]:
         """Connected components of intact quadruples of every QDEM body (loose particles alone).

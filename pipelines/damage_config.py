@@ -81,6 +81,65 @@ class TsunamiConfig:
 
 
 @dataclass(frozen=True)
+class JointsConfig:
+    """``[structure.joints]``: the joint planes of a masonry or blockwork structure.
+
+    Masonry and block walls fail along their mortar joints and their units stay whole (discrete
+    element masonry: Lemos 2007, doi:10.1080/15583050601176868; Lourenco 1996, ISBN
+    90-407-1221-2). The structure's ``tensile_strength_pa``, ``compressive_strength_pa`` and
+    ``fracture_energy_j_m2`` are the joints' (the bond); the keys here are the units'. The FEM
+    check is isotropic and uses the joints' strength (the weakest plane governs it); after the
+    hand-over the QDEM quadruples a joint plane cuts keep it and the others get the units'
+    (``coupling.handover.Joints``).
+    """
+
+    spacing_m: tuple[float, ...] = field(default=(0.0, 0.0, 0.0), metadata=meta(
+        "block size along x, y, z from the structure's lower corner (the joint planes); 0 = no "
+        "joints along that axis [m]"))
+    offset_m: tuple[float, ...] = field(default=(0.0, 0.0, 0.0), metadata=meta(
+        "shift of the x and y joint planes in every second course (blocks counted along z): a "
+        "running bond; the z entry must be 0 [m]"))
+    unit_tensile_strength_pa: float = field(default=0.0, metadata=meta(
+        "f_t of the units (bricks, blocks) [Pa]; required, >= the structure's (the joints')",
+        gt=0))
+    unit_compressive_strength_pa: float = field(default=0.0, metadata=meta(
+        "f_c of the units [Pa]; required, >= the structure's", gt=0))
+    unit_fracture_energy_j_m2: float | None = field(default=None, metadata=meta(
+        "mode-I fracture energy G_f of the units [J/m^2]; none = the structure's "
+        "fracture_energy_j_m2", ge=0))
+
+    def validate(self, source: str) -> None:
+        """Checks between keys of the table (against the structure: ``StructureConfig``)."""
+        key = f"{source}: key 'structure.joints."
+        for name in ("spacing_m", "offset_m"):
+            values = getattr(self, name)
+            if len(values) != 3:
+                raise ScenarioError(f"{key}{name}': expected 3 numbers (x, y, z), got "
+                                    f"{list(values)}")
+        if any(v < 0 for v in self.spacing_m):
+            raise ScenarioError(f"{key}spacing_m': expected block sizes >= 0 m, got "
+                                f"{list(self.spacing_m)}")
+        if not any(v > 0 for v in self.spacing_m):
+            raise ScenarioError(f"{key}spacing_m': expected at least one block size > 0 m (no "
+                                f"joint plane), got {list(self.spacing_m)}")
+        if self.offset_m[2] != 0.0:
+            raise ScenarioError(f"{key}offset_m': the z entry expected 0 (courses are counted "
+                                f"along z), got {self.offset_m[2]}")
+        for a in range(2):
+            if self.offset_m[a] != 0.0 and not 0.0 < abs(self.offset_m[a]) < self.spacing_m[a]:
+                raise ScenarioError(f"{key}offset_m': entry {a} expected below the block size "
+                                    f"spacing_m[{a}] = {self.spacing_m[a]} m, got "
+                                    f"{self.offset_m[a]}")
+            if self.offset_m[a] != 0.0 and self.spacing_m[2] <= 0.0:
+                raise ScenarioError(f"{key}offset_m': a running bond needs courses "
+                                    "(spacing_m[2] > 0)")
+        for name in ("unit_tensile_strength_pa", "unit_compressive_strength_pa"):
+            if not getattr(self, name) > 0.0:
+                raise ScenarioError(f"{key}{name}': expected a value > 0 (required with "
+                                    f"joints), got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
 class StructureConfig:
     """A caisson (on a rubble mound) or a wall of solid particles, checked by the FEM in the run."""
 
@@ -106,6 +165,30 @@ class StructureConfig:
         "mode-I fracture energy G_f of the QDEM quadruples after the hand-over [J/m^2]: linear "
         "softening over the crack band (dem_stage.failure_math); 0 = brittle removal", ge=0))
     mound: MoundConfig | None = None  # [structure.mound]: free DEM stones (pipelines.mound)
+    joints: JointsConfig | None = None  # [structure.joints]: masonry joints and units
+
+    def validate(self, source: str) -> None:
+        """Checks between keys: the joints are the weakest planes (the FEM checks them)."""
+        j = self.joints
+        if j is None:
+            return
+        key = f"{source}: key 'structure.joints."
+        for unit, joint in (("unit_tensile_strength_pa", "tensile_strength_pa"),
+                            ("unit_compressive_strength_pa", "compressive_strength_pa")):
+            if getattr(j, unit) < getattr(self, joint):
+                raise ScenarioError(
+                    f"{key}{unit}': {getattr(j, unit)} expected >= structure.{joint} = "
+                    f"{getattr(self, joint)} (the joints' strength, which the FEM check uses, "
+                    "must be the weakest)")
+        if not self.fracture:
+            raise ScenarioError(f"{source}: key 'structure.joints': the joints are strengths of "
+                                "the QDEM body after the hand-over; expected structure.fracture "
+                                "= true")
+        extent = [hi - lo for lo, hi in zip(self.lower_m, self.upper_m, strict=True)]
+        for a, (size, length) in enumerate(zip(j.spacing_m, extent, strict=True)):
+            if size > 0 and size >= length:
+                raise ScenarioError(f"{key}spacing_m': entry {a} = {size} m expected below the "
+                                    f"structure's size {length:.4g} m (no joint plane in it)")
 
 
 @dataclass(frozen=True)

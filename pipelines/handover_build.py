@@ -77,9 +77,17 @@ def build_handover_system(scn, system, fem, cells, failed: np.ndarray) -> Handov
                               cells.original)
     material = replace(ho.HandoverMaterial.from_fem(fem.material),
                        fracture_energy=st.fracture_energy_j_m2)
+    joints = None
+    if st.joints is not None:  # masonry: the joints keep the material's strength, units theirs
+        j = st.joints
+        g_f = st.fracture_energy_j_m2 if j.unit_fracture_energy_j_m2 is None \
+            else j.unit_fracture_energy_j_m2
+        joints = ho.Joints(tuple(j.spacing_m), tuple(j.offset_m), j.unit_tensile_strength_pa,
+                           j.unit_compressive_strength_pa, g_f)
     h = ho.build_handover(cells, failed, dx, material,
                           inset=0.5 * dx,
-                          residual_strength_fraction=scn.fem.residual_strength_fraction)
+                          residual_strength_fraction=scn.fem.residual_strength_fraction,
+                          joints=joints)
     cfg = scn.coupling
     contact = ContactModel(law="hertz", restitution=cfg.restitution if cfg else 0.5,
                            friction=cfg.friction if cfg else 0.6,
