@@ -249,3 +249,40 @@ def test_residual_strength_on_the_device():
         assert kappa[1] == kappa_before[1]
     for n, values in out["cpu"].items():
         np.testing.assert_array_equal(out["cuda"][n], values)
+
+
+def test_unit_strengths_on_the_device():
+    """``[structure.joints]`` on cuda: the hand-over gives the quadruples inside a block the
+    units' f_t, f_c and G_f (``DemSystem.set_strengths``) and kappa_u follows; the kernels'
+    device arrays and the host copies hold the same values as the CPU system's."""
+    from dem_stage import ContactModel, DemSystem, FailureCriterion, box_lattice
+
+    out = {}
+    for backend in ("cpu", "cuda"):
+        dem = DemSystem(ContactModel(law="hertz", restitution=0.5, friction=0.5,
+                                     reference_speed=1.0), gravity=(0.0, 0.0, -9.81),
+                        backend=backend)
+        lattice = box_lattice([0.0, 0.0, 0.05], [0.1, 0.1, 0.15], 0.05)
+        dem.add_qdem_body(lattice, density=2000.0, youngs_modulus=1e6, poisson_ratio=0.2,
+                          failure=FailureCriterion("mohr_coulomb", 30.0, 600.0, 5.0),
+                          name="block")
+        dem.finalize()
+        kappa_before = np.array(dem.host("element_ultimate_index"), copy=True)
+        dem.set_strengths([0, 2], 60.0, 1200.0, 20.0)
+        dem.set_ultimate_index()
+        names = ("element_tensile_strength", "element_compressive_strength",
+                 "element_ultimate_index")
+        out[backend] = {n: np.array(dem.host(n), copy=True) for n in names}
+        kernel_side = {n: dem.kernels.to_host(getattr(dem, n)) for n in names}
+        for n in names:  # what the kernels read is the host copy
+            np.testing.assert_array_equal(kernel_side[n], out[backend][n])
+        f_t = out[backend]["element_tensile_strength"]
+        assert f_t[0] == f_t[2] == 60.0 and f_t[1] == 30.0
+        assert out[backend]["element_compressive_strength"][2] == 1200.0
+        # kappa_u = 2 G_f E / (f_t^2 h) (here > 1): G_f x 4 and f_t x 2 leave it unchanged
+        kappa = out[backend]["element_ultimate_index"]
+        assert kappa_before[0] > 1.0
+        assert kappa[0] == pytest.approx(kappa_before[0], rel=1e-12)
+        assert kappa[1] == kappa_before[1]
+    for n, values in out["cpu"].items():
+        np.testing.assert_array_equal(out["cuda"][n], values)
