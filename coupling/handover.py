@@ -295,14 +295,20 @@ def build_handover(
         ``joint_spacing_m``, ``joint_offset_m`` and the unit strengths.
 
     Raises:
-        HandoverError: spacing not positive, residual strength fraction outside [0, 1), or no
-            quadruple fits in the structure.
+        HandoverError: spacing not positive, residual strength fraction outside [0, 1), a
+            joint spacing not 3 sizes >= 0 (one > 0), or no quadruple fits in the structure.
     """
     if not (spacing > 0.0 and math.isfinite(spacing)):
         raise HandoverError(f"hand-over: lattice spacing must be > 0, got {spacing!r}")
     if not 0.0 <= residual_strength_fraction < 1.0:
         raise HandoverError("hand-over: residual_strength_fraction expected in [0, 1), got "
                             f"{residual_strength_fraction!r}")
+    if joints is not None:
+        size = np.asarray(joints.spacing, dtype=np.float64)
+        if size.shape != (3,) or not np.all(np.isfinite(size)) or np.any(size < 0) \
+                or not np.any(size > 0):
+            raise HandoverError("hand-over: joint spacing expected 3 finite sizes >= 0, one > 0, "
+                                f"got {joints.spacing!r}")
     locator = handover_math.TetLocator(structure.vertices, structure.cells)
     volume = handover_math.tet_volumes(structure.vertices, structure.cells)
     centroid = structure.vertices[structure.cells].mean(axis=1)

@@ -40,6 +40,13 @@ fixed body ``wall``. Other ``[[body]]`` tables may stand downstream of it: fixed
 fixed DEM obstacles of the post-hand-over DEM (the fragments strike them), and an ``[impact]``
 table may name them as struck structures (``pipelines.impacts``).
 
+``[structure.joints]`` (``JointsConfig``) makes the structure masonry or blockwork: joint planes
+every ``spacing_m`` along x, y, z (a running bond with ``offset_m``) and the units' strengths.
+The ``[structure]`` strengths are the joints'; the FEM check is isotropic and uses them (the
+weakest plane governs it); after the hand-over the QDEM quadruples that a joint plane cuts keep
+them and the others get the units' (``coupling.handover.Joints``), so that the body breaks along
+its joints into its units.
+
 References:
     MLIT (2011), Technical Standards and Commentaries for Port and Harbour Facilities in Japan.
     Ritter, A. (1892), Die Fortpflanzung der Wasserwellen, Z. Ver. Deutsch. Ing. 36, 947-954.

@@ -1,11 +1,12 @@
 """seawall-collapse through the CLI: the chain of destruction and its C30 negative control.
 
-The chain (README.md): the bore's load breaks the brick seawall in the FEM (utilisation >= 1) ->
+The chain (README.md): the bore's load breaks the block seawall in the FEM (utilisation >= 1) ->
 the hand-over removes the quadruples of the failed cells -> the QDEM wall goes on failing and
 breaks up -> the flow carries the debris -> it strikes the house -> the house's FEM check takes
 the impact. Every link has its own assertion, so cutting any one fails the test. The same
-scenario with C30/37 strength (f_t, f_c; same E and density) must stay intact: no hand-over, no
-fragment, no impact.
+scenario with C30/37 strength throughout (f_t, f_c of its joints and of its blocks, i.e. a
+monolithic C30/37 wall; same E and density) must stay intact: no hand-over, no fragment, no
+impact.
 
 Both runs take the default scenario as ``make run`` runs it (dx = 0.2 m, to 2 s), one thread
 each, in parallel: about 5 CPU-minutes, so ``slow`` (make validate). The links without the flow
@@ -15,8 +16,8 @@ are in ``tests/integration/test_handover_obstacles.py`` (make test).
 house clump and the impact recorder (started at the hand-over) come back from the checkpoint.
 
 ``test_fragments_of_issue_14`` is issue 14's acceptance 2 on the fragments (at least 3 of at
-least 5 % of the wall's mass, one displaced by the wall's height): it does not hold yet (README,
-known limits) and is a strict xfail, so it reports when it starts to hold.
+least 5 % of the wall's mass, one displaced by the wall's height): the blockwork wall
+(``[structure.joints]``) breaks along its joints into its blocks.
 """
 
 from __future__ import annotations
@@ -33,8 +34,11 @@ pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[3]
 SCENARIO = "seawall-collapse"
+# C30/37 joints and blocks (EN 1992-1-1 Table 3.1: f_ctm, f_ck): no weak plane left
 C30 = ["--set", "structure.tensile_strength_pa=2.9e6", "--set",
-       "structure.compressive_strength_pa=30.0e6"]  # EN 1992-1-1 Table 3.1: f_ctm, f_ck
+       "structure.compressive_strength_pa=30.0e6",
+       "--set", "structure.joints.unit_tensile_strength_pa=2.9e6", "--set",
+       "structure.joints.unit_compressive_strength_pa=30.0e6"]
 MIN_FRAGMENTS = 3  # acceptance 2 of issue 14
 MIN_MASS_FRACTION = 0.05
 
@@ -118,13 +122,13 @@ def test_c30_wall_stays_intact(runs):
         [c["peak_raw_pressure_pa"] for c in runs["masonry"]["fem_checks"]], rel=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason="measured: 0 fragments, all 176 particles loose at 2 s "
-                   "(G_f = 10 J/m^2), 125 at 1 s: the wall erodes from its base crack up "
-                   "(README.md, known limits)")
 def test_fragments_of_issue_14(runs):
     """At least 3 fragments of at least 5 % of the mass each; one moved by the wall's height."""
     data = runs["masonry"]
     _, height, _ = _wall(data)
+    report = data["handover"]  # the joints' and the blocks' quadruples, recorded
+    assert report["joint_elements"] > 0 and report["unit_elements"] > 0
+    assert report["joint_elements"] + report["unit_elements"] == report["quadruples"]
     big = [f for f in data["fragments"] if f["mass_fraction"] >= MIN_MASS_FRACTION]
     assert len(big) >= MIN_FRAGMENTS, [f["mass_fraction"] for f in data["fragments"]]
     assert max(f["displacement_m"] for f in big) >= height
@@ -133,7 +137,7 @@ def test_fragments_of_issue_14(runs):
 def test_restart_across_handover_and_impacts(tmp_path):
     """A run resumed after the hand-over (house clump rebuilt, impact recorder started anew from
     the checkpoint) records the same impacts and FEM checks as the run without a stop."""
-    common = ["--set", "time.t_end_s=1.3"]  # past the first impacts (from t = 1.17 s)
+    common = ["--set", "time.t_end_s=1.4"]  # past the first impacts (from t = 1.314 s)
     whole = _start(tmp_path / "whole", *common)
     first = _start(tmp_path / "resumed", *common, "--max-steps", "1400")  # t = 0.75 s
     for proc in (first, whole):
