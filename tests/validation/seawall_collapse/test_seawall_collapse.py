@@ -8,9 +8,11 @@ scenario with C30/37 strength throughout (f_t, f_c of its joints and of its bloc
 monolithic C30/37 wall; same E and density) must stay intact: no hand-over, no fragment, no
 impact.
 
-Both runs take the default scenario as ``make run`` runs it (dx = 0.2 m, to 2 s), one thread
-each, in parallel: about 5 CPU-minutes, so ``slow`` (make validate). The links without the flow
-are in ``tests/integration/test_handover_obstacles.py`` (make test).
+``make test`` runs the default scenario as ``make run`` does (dx = 0.2 m) to t = 1.45 s, past the
+first impacts on the house (from 1.32 s), and its C30 control to 0.6 s, past the bore's peak on
+the wall (0.43 s): one thread each, in parallel, about 80 s. ``make validate`` (``slow``) runs
+both to the scenario's 2 s, where the debris' centre of mass has also drifted by the wall's
+height. The links without the flow are in ``tests/integration/test_handover_obstacles.py``.
 
 ``test_restart_across_handover_and_impacts`` stops a run after the hand-over and resumes it: the
 house clump and the impact recorder (started at the hand-over) come back from the checkpoint.
@@ -30,8 +32,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.slow
-
 ROOT = Path(__file__).resolve().parents[3]
 SCENARIO = "seawall-collapse"
 # C30/37 joints and blocks (EN 1992-1-1 Table 3.1: f_ctm, f_ck): no weak plane left
@@ -50,16 +50,28 @@ def _start(out: Path, *extra: str) -> subprocess.Popen:
                             text=True)
 
 
-@pytest.fixture(scope="module")
-def runs(tmp_path_factory):
+def _run_pair(tmp: Path, masonry_end: list[str], c30_end: list[str]) -> dict:
     """damage.json of the masonry wall and of the C30 one, run in parallel (one thread each)."""
-    tmp = tmp_path_factory.mktemp("seawall")
-    procs = {"masonry": _start(tmp / "masonry"), "c30": _start(tmp / "c30", *C30)}
+    procs = {"masonry": _start(tmp / "masonry", *masonry_end),
+             "c30": _start(tmp / "c30", *C30, *c30_end)}
     for name, proc in procs.items():
         out, err = proc.communicate(timeout=1800)
         assert proc.returncode == 0, (name, err)
         print(name, out)
     return {n: json.loads((tmp / n / "damage.json").read_text()) for n in procs}
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Both runs to the scenario's end (2 s)."""
+    return _run_pair(tmp_path_factory.mktemp("seawall"), [], [])
+
+
+@pytest.fixture(scope="module")
+def short_runs(tmp_path_factory):
+    """The masonry wall past its first impacts on the house, the C30 one past the bore's peak."""
+    return _run_pair(tmp_path_factory.mktemp("seawall_short"), ["--set", "time.t_end_s=1.45"],
+                     ["--set", "time.t_end_s=0.6"])
 
 
 def _wall(data: dict) -> tuple[np.ndarray, float, float]:
@@ -69,9 +81,10 @@ def _wall(data: dict) -> tuple[np.ndarray, float, float]:
     return 0.5 * (lo + hi), float(hi[2] - lo[2]), 1900.0 * float(np.prod(hi - lo))
 
 
-def test_chain_of_destruction(runs):
-    """FEM failure -> quadruples removed -> break-up -> drift -> impact -> house FEM check."""
-    data = runs["masonry"]
+def check_chain(data: dict, centre_of_mass_drift: bool) -> None:
+    """FEM failure -> quadruples removed -> break-up -> drift -> impact -> house FEM check; the
+    drift of the debris' centre of mass by the wall's height only with ``centre_of_mass_drift``
+    (the fragments' own drift is ``check_fragments``)."""
     centre, height, mass = _wall(data)
     st = data["structure"]
     # 1. FEM failure at the base, handed over: the failed cells' quadruples removed
@@ -91,7 +104,8 @@ def test_chain_of_destruction(runs):
     assert max((f["mass_kg"] for f in data["fragments"]), default=0.0) < 0.5 * mass
     # 3. drift: the debris' centre of mass moved downstream by at least the wall's height
     com = (m[:, None] * np.array([p[1] for p in pieces])).sum(axis=0) / m.sum()
-    assert com[0] - centre[0] >= height
+    if centre_of_mass_drift:
+        assert com[0] - centre[0] >= height
     # 4. impacts of the wall's pieces on the house, after the hand-over, checked by its FEM
     hits = [i for i in data["impacts"] if i["struck"] == "house" and i["striker"] == "wall"]
     assert hits, data["impacts"]
@@ -106,7 +120,7 @@ def test_chain_of_destruction(runs):
     assert house["checked_impacts"] >= 1 and house["max_utilisation"] > 0.0
 
 
-def test_c30_wall_stays_intact(runs):
+def check_c30(runs: dict) -> None:
     """The C30 wall under the same bore: below failure, no hand-over, no fragment, no impact."""
     data = runs["c30"]
     assert data["handover_done"] is False and 0.0 < data["max_utilisation"] < 1.0
@@ -122,9 +136,8 @@ def test_c30_wall_stays_intact(runs):
         [c["peak_raw_pressure_pa"] for c in runs["masonry"]["fem_checks"]], rel=1e-12)
 
 
-def test_fragments_of_issue_14(runs):
+def check_fragments(data: dict) -> None:
     """At least 3 fragments of at least 5 % of the mass each; one moved by the wall's height."""
-    data = runs["masonry"]
     _, height, _ = _wall(data)
     report = data["handover"]  # the joints' and the blocks' quadruples, recorded
     assert report["joint_elements"] > 0 and report["unit_elements"] > 0
@@ -134,6 +147,31 @@ def test_fragments_of_issue_14(runs):
     assert max(f["displacement_m"] for f in big) >= height
 
 
+@pytest.mark.heavy(cpu_s=70)  # CPU seconds of its two runs (tests/conftest.py: scheduled first)
+def test_chain_to_the_first_impacts_and_the_c30_control(short_runs):
+    """make test: every link of the chain and issue 14's fragments by t = 1.45 s; the C30 wall
+    intact past the bore's peak (one test: its two runs are one fixture, one xdist worker)."""
+    check_chain(short_runs["masonry"], centre_of_mass_drift=False)
+    check_fragments(short_runs["masonry"])
+    check_c30(short_runs)
+
+
+@pytest.mark.slow
+def test_chain_of_destruction(runs):
+    check_chain(runs["masonry"], centre_of_mass_drift=True)
+
+
+@pytest.mark.slow
+def test_c30_wall_stays_intact(runs):
+    check_c30(runs)
+
+
+@pytest.mark.slow
+def test_fragments_of_issue_14(runs):
+    check_fragments(runs["masonry"])
+
+
+@pytest.mark.slow
 def test_restart_across_handover_and_impacts(tmp_path):
     """A run resumed after the hand-over (house clump rebuilt, impact recorder started anew from
     the checkpoint) records the same impacts and FEM checks as the run without a stop."""
