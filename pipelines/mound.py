@@ -44,6 +44,14 @@ Z85 = NormalDist().inv_cdf(NormalDist().cdf(-2.0) + 0.85 * (1.0 - 2.0 * NormalDi
 SHAPES = ("sphere", "clump4")
 #: ``pore_flow`` choices (``pipelines.mound_coupling``).
 PORE_FLOWS = ("unresolved", "none")
+#: the placed stones would fill their columns at this solid fraction (above random close packing,
+#: so the settled heap overfills the mound everywhere and the trim cuts it to shape) [-].
+PLACE_SOLID_FRACTION = 0.65
+#: the heap is trimmed once its kinetic energy is below this many times r M g d50 (rms speed
+#: sqrt(2 * 1000 r g d50), 8 cm/s for 0.3 m stones at r = 1e-6): the stones are down and only
+#: creep; the re-settling after the trim (every stone slower than sqrt(2 r g d50)) is the one
+#: that must reach rest, and a fresh system of the kept stones starts it anyway [-].
+TRIM_ENERGY_FACTOR = 1000.0
 
 
 @dataclass(frozen=True)
@@ -434,13 +442,15 @@ def _new_system(cfg: MoundConfig, flume: Flume, stones: Stones, x_walls: tuple[f
     return dem
 
 
-def _kinetic_energy(dem) -> float:
-    """Translational + rotational energy of the stones [J] (every template's inertia is
-    isotropic, so 0.5 I |omega|^2 with I the principal moment is exact)."""
-    m = dem.host("body_mass")
-    v = dem.host("body_velocity")
-    w = dem.host("body_omega")
-    inertia = dem.host("body_inertia").mean(axis=1)
+def _kinetic_energy(dem, live: np.ndarray | None = None) -> float:
+    """Translational + rotational energy of the stones (those where ``live``, (bodies,) bool) [J]
+    (every template's inertia is isotropic, so 0.5 I |omega|^2 with I the principal moment is
+    exact)."""
+    sel = slice(None) if live is None else live
+    m = dem.host("body_mass")[sel]
+    v = dem.host("body_velocity")[sel]
+    w = dem.host("body_omega")[sel]
+    inertia = dem.host("body_inertia")[sel].mean(axis=1)
     return 0.5 * float(np.sum(m * np.sum(v * v, axis=1)) + np.sum(inertia * np.sum(w * w, axis=1)))
 
 
@@ -452,7 +462,8 @@ def _read_stones(dem, stones: Stones) -> Stones:
 
 
 def settle(dem, energy_limit: float, speed_limit: float, max_time: float, min_time: float,
-           chunk: float, report: Callable[[float, int], None] | None = None,
+           chunk: float, report: Callable[[float, int], None] | None = None, *,
+           prune: Callable[[Any], np.ndarray | None] | None = None,
            ) -> tuple[float, float, float, bool]:
     """Advance in chunks until the kinetic energy is below ``energy_limit`` and no sphere moves
     faster than ``speed_limit`` (after ``min_time``).
@@ -460,23 +471,65 @@ def settle(dem, energy_limit: float, speed_limit: float, max_time: float, min_ti
     The energy says the packing as a whole is at rest; the speed that no single stone is still
     rolling or sliding down a slope (its energy is a small part of the total).
 
+    Args:
+        prune: called after every chunk with the system; returns None or a (bodies,) bool mask of
+            the bodies still counted (the others were taken out of the contacts, ``active`` = 0:
+            stones that rolled off the mound). Energy and speed are those of the counted bodies.
+
     Returns:
         (time settled [s], final kinetic energy [J], final largest sphere speed [m/s], whether
         both limits were reached).
     """
     t = 0.0
     ke = speed = math.inf
+    live = None
     while t < max_time - 1e-12:
         dem.advance(chunk)
         t += chunk
-        ke = _kinetic_energy(dem)
+        if prune is not None:
+            live = prune(dem)
+        ke = _kinetic_energy(dem, live)
         v = dem.host("velocity")
-        speed = float(np.sqrt(np.max(np.sum(v * v, axis=1))))
+        if live is not None:
+            v = v[live[dem.host("body_id")]]
+        speed = float(np.sqrt(np.max(np.sum(v * v, axis=1)))) if len(v) else 0.0
         if report is not None:
             report(t, dem.steps)
         if t >= min_time and ke < energy_limit and speed < speed_limit:
             return t, ke, speed, True
     return t, ke, speed, False
+
+
+def rolled_off(cfg: MoundConfig, crest_x: float, flume: Flume):
+    """A ``settle`` pruner: stones whose centre of mass has left the footprint (beyond a toe, or
+    below the floor) are taken out of the contacts; it returns the mask of the others.
+
+    After the trim a few stones roll down a slope and on over the floor, where a clump rocks
+    on its tips for seconds; they are no part of the mound (the trim would remove them: their
+    centre is above the mound's surface, which is the floor there).
+    """
+    ver = profile_vertices(cfg, crest_x)
+    xa, xb = float(ver[0, 0]), float(ver[-1, 0])
+    live: list[np.ndarray] = []
+
+    def prune(dem) -> np.ndarray:
+        com = dem.host("body_position")
+        if not live:
+            live.append(np.ones(len(com), dtype=bool))
+        out = (com[:, 0] < xa) | (com[:, 0] > xb) | (com[:, 2] < flume.lower[2])
+        gone = out & live[0]
+        if np.any(gone):
+            live[0] &= ~out
+            active = dem.host("active")
+            active[np.isin(dem.host("body_id"), np.flatnonzero(gone))] = 0
+            dem.set_host("active", active)
+            for name in ("body_velocity", "body_omega", "body_momentum"):
+                values = dem.host(name)
+                values[gone] = 0.0
+                dem.set_host(name, values)
+        return live[0]
+
+    return prune
 
 
 @dataclass
@@ -497,11 +550,13 @@ class Deposit:
     sub_steps: int
     wall_time_s: float
     crest_x: float
+    rolled_off: int = 0  # of the removed: kept by the trim, then rolled off the footprint
 
     def summary(self) -> dict[str, Any]:
         """Plain numbers for the JSON file and the report."""
         return {
             "stones": int(len(self.stones.mass)), "placed": self.placed, "removed": self.removed,
+            "rolled_off": self.rolled_off,
             "placed_mass_kg": self.placed_mass_kg, "removed_mass_kg": self.removed_mass_kg,
             "kept_mass_kg": float(self.stones.mass.sum()),
             "deposition_time_s": self.deposition_time_s, "resettle_time_s": self.resettle_time_s,
@@ -514,12 +569,16 @@ class Deposit:
 
 def place_stones(cfg: MoundConfig, crest_x: float, flume: Flume) -> tuple[Stones, tuple[float,
                                                                                        float]]:
-    """Stones in the cells of a loose lattice over the footprint, at random in their cells.
+    """Stones on the sites of a loose lattice in columns shaped like the mound, turned at random.
 
-    Enough stones that, settled at a solid fraction of 0.65 (above random close packing), they
-    would fill the footprint's box to one largest stone above the crest. The lattice cell is
-    1.1 bounding diameters of the largest stone; each stone sits at a random point of its cell
-    with room to spare, turned at random: no two overlap.
+    Each lattice column (x, y) holds enough stones that, settled at a solid fraction of
+    ``PLACE_SOLID_FRACTION`` (above random close packing), they would fill it to one largest
+    stone above the mound's highest surface over the column: over the crest as high as before,
+    over the slopes less, so fewer stones fall and fewer are trimmed. The sites are stacked
+    body-centred (odd layers shifted by half a cell in x and y, layers 1/sqrt(2) cell apart), the
+    cell 1.1 bounding diameters of the largest stone: neighbouring sites are one cell apart, and
+    each stone sits within (cell - largest bounding diameter) / 2 of its site, so no two overlap;
+    the cloud is 0.71 times as tall as a simple cubic one (a shorter fall, a slower impact).
 
     Returns:
         The stones and the x of the two toe walls [m].
@@ -528,28 +587,45 @@ def place_stones(cfg: MoundConfig, crest_x: float, flume: Flume) -> tuple[Stones
     ver = profile_vertices(cfg, crest_x)
     xa, xb = float(ver[0, 0]), float(ver[-1, 0])
     lo, hi = flume.lower, flume.upper
-    d_lo, d_hi = cfg.size_range
+    d_hi = cfg.size_range[1]
     template_c, template_r = _template(cfg.shape)
     bound_max = float(stone_scale(cfg.shape, np.array([d_hi]))[0])
     cell = 1.1 * bound_max
+    pitch = cell / math.sqrt(2.0)
     nx = max(int((xb - xa) // cell), 1)
     ny = max(int((hi[1] - lo[1]) // cell), 1)
+    # odd layers are shifted by half a cell: one column fewer where the shift leaves no room
+    nx_odd = nx if xb - xa >= (nx + 0.5) * cell else nx - 1
+    ny_odd = ny if hi[1] - lo[1] >= (ny + 0.5) * cell else ny - 1
+    x0 = xa + 0.5 * (xb - xa - (nx + 0.5 * (nx_odd == nx)) * cell)
+    y0 = lo[1] + 0.5 * (hi[1] - lo[1] - (ny + 0.5 * (ny_odd == ny)) * cell)
     d_mean3 = np.mean(draw_diameters(cfg, 4096, np.random.default_rng(cfg.seed + 1)) ** 3)
-    target = 0.65 * (xb - xa) * (hi[1] - lo[1]) * (cfg.crest_height_m + d_hi)
-    n = math.ceil(target / (math.pi / 6.0 * d_mean3))
-    nz = math.ceil(n / (nx * ny))
-    n = nx * ny * nz
+    stone_volume = math.pi / 6.0 * d_mean3
+    xs = x0 + (np.arange(nx) + 0.5) * cell
+    span = np.linspace(-0.5 * cell, 0.5 * cell, 9)
+    surface = np.array([profile_height(ver, x + span).max() for x in xs])
+    per_column = np.ceil(PLACE_SOLID_FRACTION * cell * cell * (surface + d_hi)
+                         / stone_volume).astype(np.int64)
+    sites = []
+    for ix in range(nx):
+        for iy in range(ny):
+            placed, iz = 0, 0
+            while placed < per_column[ix]:
+                odd = iz % 2
+                if not odd or (ix < nx_odd and iy < ny_odd):
+                    sites.append((x0 + (ix + 0.5 + 0.5 * odd) * cell,
+                                  y0 + (iy + 0.5 + 0.5 * odd) * cell,
+                                  lo[2] + 0.55 * cell + iz * pitch))
+                    placed += 1
+                iz += 1
+    site = np.array(sites)
+    # order by height, then x and y: the lowest layer first (body order = lattice order)
+    site = site[np.lexsort((site[:, 1], site[:, 0], site[:, 2]))]
+    n = len(site)
     diameter = draw_diameters(cfg, n, rng)
     bound = stone_scale(cfg.shape, diameter)
-    ix, iy, iz = np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij")
-    cell_lo = np.stack([xa + (xb - xa - nx * cell) / 2 + ix.ravel() * cell,
-                        lo[1] + (hi[1] - lo[1] - ny * cell) / 2 + iy.ravel() * cell,
-                        lo[2] + 0.05 * cell + iz.ravel() * cell], axis=1)
-    # order by height, then x and y: the lowest layer first (body order = lattice order)
-    order = np.lexsort((cell_lo[:, 1], cell_lo[:, 0], cell_lo[:, 2]))
-    cell_lo = cell_lo[order]
-    room = cell - bound  # per stone, >= 0.1 bound_max
-    center = cell_lo + 0.5 * bound[:, None] + rng.random((n, 3)) * room[:, None]
+    jitter = (cell - bound_max) / (2.0 * math.sqrt(3.0))  # |offset| <= (cell - bound_max) / 2
+    center = site + (2.0 * rng.random((n, 3)) - 1.0) * jitter
     rot = _random_rotations(rng, n)
     rel = np.einsum("nij,kj->nki", rot, template_c)
     sphere_center = center[:, None, :] + rel * bound[:, None, None]
@@ -585,12 +661,12 @@ def deposit(cfg: MoundConfig, crest_x: float, flume: Flume, gravity: float = 9.8
     start = time.perf_counter()
     stones, x_walls = place_stones(cfg, crest_x, flume)
     placed, placed_mass = len(stones.mass), float(stones.mass.sum())
-    limit = cfg.settle_energy_ratio * placed_mass * gravity * cfg.d50
+    limit = TRIM_ENERGY_FACTOR * cfg.settle_energy_ratio * placed_mass * gravity * cfg.d50
     dem = _new_system(cfg, flume, stones, x_walls, gravity)
     top = float(stones.sphere_center[..., 2].max()) - flume.lower[2]
     fall = math.sqrt(2.0 * top / gravity)
     chunk = 0.02
-    # before the trim the packing as a whole must be at rest; after it every stone
+    # before the trim the heap as a whole must be down; after it every stone at rest
     t1, _, _, ok1 = settle(dem, limit, math.inf, cfg.max_settle_time_s, fall, chunk, progress)
     steps = dem.steps
     settled = _read_stones(dem, stones)
@@ -609,14 +685,19 @@ def deposit(cfg: MoundConfig, crest_x: float, flume: Flume, gravity: float = 9.8
 
     dem2 = _new_system(cfg, flume, kept, None, gravity)
     speed_limit = math.sqrt(2.0 * cfg.settle_energy_ratio * gravity * cfg.d50)
+    prune = rolled_off(cfg, crest_x, flume)
     t2, ke, speed, ok2 = settle(dem2, limit_kept, speed_limit, cfg.max_settle_time_s, 5 * chunk,
-                                chunk, later)
-    final = _read_stones(dem2, kept)
+                                chunk, later, prune=prune)
+    live = prune(dem2)
+    moved = _read_stones(dem2, kept)
+    final = Stones(moved.diameter[live], moved.mass[live], moved.sphere_center[live],
+                   moved.sphere_radius[live])
     pores = porosities(cfg, crest_x, flume, final.sphere_center.reshape(-1, 3),
                        final.sphere_radius.ravel())
-    return Deposit(final, placed_mass, float(settled.mass[~keep].sum()), placed,
-                   int((~keep).sum()), t1, t2, bool(ok1 and ok2), ke, speed, pores,
-                   steps + dem2.steps, time.perf_counter() - start, crest_x)
+    removed_mass = float(settled.mass[~keep].sum()) + float(kept.mass[~live].sum())
+    return Deposit(final, placed_mass, removed_mass, placed, int((~keep).sum() + (~live).sum()),
+                   t1, t2, bool(ok1 and ok2), ke, speed, pores, steps + dem2.steps,
+                   time.perf_counter() - start, crest_x, int((~live).sum()))
 
 
 def system_of(cfg: MoundConfig, flume: Flume, stones: Stones, gravity: float = 9.81):
