@@ -6,13 +6,17 @@ in the flume's x-z plane (crest height and width, seaward (x min) and harbour-si
 run/rise, an optional berm on each slope). The mound spans the flume's width (y); the flume's side
 walls are DEM planes.
 
-Deposition (``deposit``): the stones are placed at random, without overlap, in the cells of a loose
-lattice over the mound's footprint (x walls at its two toes, the side walls, the floor), dropped
-under gravity and settled (``dem_stage.DemSystem``: Hertz contact with Tsuji damping, Coulomb
-friction) until their kinetic energy falls below ``settle_energy_ratio`` times M g d50; stones whose
-centre of mass lies above the trapezoid are then removed, the x walls taken away and the rest
-settled again, until in addition no stone is faster than sqrt(2 r g d50) (r the same ratio: no
-stone still rolling down a slope). Porosity is an output: one minus the stone volume fraction,
+Deposition (``deposit``): the stones are placed at random, without overlap, on the sites of a
+loose lattice in columns shaped like the mound (``place_stones``; x walls at its two toes, the side
+walls, the floor), dropped under gravity and settled (``dem_stage.DemSystem``: Hertz contact with
+Tsuji damping, Coulomb friction) until their kinetic energy falls below ``TRIM_ENERGY_FACTOR`` x
+``settle_energy_ratio`` times M g d50 (the heap is down); stones whose centre of mass lies above
+the trapezoid are then removed, the x walls taken away and the rest settled again in a fresh
+system (no contact history, as a run loads them), until the energy is below r M g d50 and no stone
+is faster than sqrt(2 r g d50) (r the same ratio: no stone still rolling down a slope); a stone
+that rolls off the footprint meanwhile is removed too (``rolled_off``). Only the settled state is
+kept: the way there (drop height, the trim's timing) is a means of reaching a static packing.
+Porosity is an output: one minus the stone volume fraction,
 measured by sampling a regular grid of points in a box inside the mound (away from the walls, the
 floor and the slopes by two largest stones) and in the whole trapezoid.
 
@@ -551,6 +555,8 @@ class Deposit:
     wall_time_s: float
     crest_x: float
     rolled_off: int = 0  # of the removed: kept by the trim, then rolled off the footprint
+    deposition_sub_steps: int = 0  # before the trim
+    deposition_wall_s: float = 0.0  # placing, dropping and trimming [s]
 
     def summary(self) -> dict[str, Any]:
         """Plain numbers for the JSON file and the report."""
@@ -563,6 +569,8 @@ class Deposit:
             "settled": self.settled, "kinetic_energy_j": self.kinetic_energy_j,
             "max_speed_m_s": self.max_speed_m_s,
             "sub_steps": self.sub_steps, "wall_time_s": self.wall_time_s,
+            "deposition_sub_steps": self.deposition_sub_steps,
+            "deposition_wall_s": self.deposition_wall_s,
             "crest_center_x_m": self.crest_x, **self.porosity,
         }
 
@@ -669,6 +677,7 @@ def deposit(cfg: MoundConfig, crest_x: float, flume: Flume, gravity: float = 9.8
     # before the trim the heap as a whole must be down; after it every stone at rest
     t1, _, _, ok1 = settle(dem, limit, math.inf, cfg.max_settle_time_s, fall, chunk, progress)
     steps = dem.steps
+    trim_wall = time.perf_counter() - start
     settled = _read_stones(dem, stones)
     com = stone_centers(dem)
     keep = trim_mask(cfg, crest_x, flume, com, settled)
@@ -697,7 +706,7 @@ def deposit(cfg: MoundConfig, crest_x: float, flume: Flume, gravity: float = 9.8
     removed_mass = float(settled.mass[~keep].sum()) + float(kept.mass[~live].sum())
     return Deposit(final, placed_mass, removed_mass, placed, int((~keep).sum() + (~live).sum()),
                    t1, t2, bool(ok1 and ok2), ke, speed, pores, steps + dem2.steps,
-                   time.perf_counter() - start, crest_x, int((~live).sum()))
+                   time.perf_counter() - start, crest_x, int((~live).sum()), steps, trim_wall)
 
 
 def system_of(cfg: MoundConfig, flume: Flume, stones: Stones, gravity: float = 9.81):

@@ -166,3 +166,28 @@ def test_prepare_without_a_mound_is_one_line(cli_here, tmp_path):
     proc = cli_here("prepare", "breakwater-fracture", "--out", str(tmp_path))
     assert proc.returncode == 2
     assert "expected a [structure.mound] table" in proc.stderr
+
+
+def test_stones_that_roll_off_the_footprint_leave_the_settling():
+    """A stone rolling beyond a toe leaves the contacts and the energy and speed of ``settle``:
+    the stone at rest on the floor inside the footprint settles the system at once."""
+    from pipelines.mound import Stones, rolled_off, settle, system_of
+
+    cfg = MoundConfig(shape="sphere", d_min_m=0.2, d_max_m=0.2, crest_height_m=0.5,
+                      crest_width_m=0.4, seaward_slope=1.0, harbour_slope=1.0)
+    xa = float(profile_vertices(cfg, 1.0)[0, 0])
+    r = 0.1
+    mass = cfg.density_kg_m3 * math.pi / 6 * 0.2**3
+    centers = np.array([[[1.0, 0.25, r]], [[xa - 0.3, 0.25, r]]])
+    stones = Stones(np.full(2, 0.2), np.full(2, mass), centers, np.full((2, 1), r))
+    dem = system_of(cfg, TINY_FLUME, stones)
+    dem.set_host("body_velocity", np.array([[0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]]))
+    prune = rolled_off(cfg, 1.0, TINY_FLUME)
+    g = 9.81
+    limit = cfg.settle_energy_ratio * mass * g * cfg.d50
+    speed = math.sqrt(2.0 * cfg.settle_energy_ratio * g * cfg.d50)
+    t, _, _, ok = settle(dem, limit, speed, 1.0, 0.1, 0.02, prune=prune)
+    live = prune(dem)
+    assert ok and t < 1.0
+    assert live.tolist() == [True, False]
+    assert dem.host("active").tolist() == [1, 0]
