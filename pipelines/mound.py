@@ -12,9 +12,11 @@ walls, the floor), dropped under gravity and settled (``dem_stage.DemSystem``: H
 Tsuji damping, Coulomb friction) until their kinetic energy falls below ``TRIM_ENERGY_FACTOR`` x
 ``settle_energy_ratio`` times M g d50 (the heap is down); stones whose centre of mass lies above
 the trapezoid are then removed, the x walls taken away and the rest settled again in a fresh
-system (no contact history, as a run loads them), until the energy is below r M g d50 and no stone
-is faster than sqrt(2 r g d50) (r the same ratio: no stone still rolling down a slope); a stone
-that rolls off the footprint meanwhile is removed too (``rolled_off``). Only the settled state is
+system (no contact history, as a run loads them), until the energy is below r M g d50 and no
+stone's centre of mass drifts faster than sqrt(2 r g d50) over ``DRIFT_WINDOW_S`` (r the same
+ratio: no stone still sliding or rolling down a slope; a clump rocking on its tips in place, which
+the contact law without rolling resistance damps slowly, does not count); a stone that rolls off
+the footprint meanwhile is removed too (``rolled_off``). Only the settled state is
 kept: the way there (drop height, the trim's timing) is a means of reaching a static packing.
 Porosity is an output: one minus the stone volume fraction,
 measured by sampling a regular grid of points in a box inside the mound (away from the walls, the
@@ -51,6 +53,9 @@ PORE_FLOWS = ("unresolved", "none")
 #: the placed stones would fill their columns at this solid fraction (above random close packing,
 #: so the settled heap overfills the mound everywhere and the trim cuts it to shape) [-].
 PLACE_SOLID_FRACTION = 0.65
+#: after the trim, the speed limit sqrt(2 r g d50) applies to every stone's centre of mass
+#: averaged over this window (``settle(window=...)``) [s].
+DRIFT_WINDOW_S = 0.2
 #: the heap is trimmed once its kinetic energy is below this many times r M g d50 (rms speed
 #: sqrt(2 * 1000 r g d50), 8 cm/s for 0.3 m stones at r = 1e-6): the stones are down and only
 #: creep; the re-settling after the trim (every stone slower than sqrt(2 r g d50)) is the one
@@ -99,7 +104,7 @@ class MoundConfig:
     seed: int = field(default=0, metadata=meta("random seed of sizes and positions", ge=0))
     settle_energy_ratio: float = field(default=1.0e-6, metadata=meta(
         "r: settled when the kinetic energy < r M g d50 (rms speed < sqrt(2 r g d50)) and, after "
-        "the trim, every stone slower than sqrt(2 r g d50) [-]", gt=0, lt=1))
+        "the trim, every stone's centre drifting slower than sqrt(2 r g d50) [-]", gt=0, lt=1))
     max_settle_time_s: float = field(default=10.0, metadata=meta(
         "longest deposition (and, again, re-settling after the trim) [s]", gt=0))
     level_crest: bool = field(default=False, metadata=meta(
@@ -467,7 +472,7 @@ def _read_stones(dem, stones: Stones) -> Stones:
 
 def settle(dem, energy_limit: float, speed_limit: float, max_time: float, min_time: float,
            chunk: float, report: Callable[[float, int], None] | None = None, *,
-           prune: Callable[[Any], np.ndarray | None] | None = None,
+           prune: Callable[[Any], np.ndarray | None] | None = None, window: float = 0.0,
            ) -> tuple[float, float, float, bool]:
     """Advance in chunks until the kinetic energy is below ``energy_limit`` and no sphere moves
     faster than ``speed_limit`` (after ``min_time``).
@@ -479,6 +484,11 @@ def settle(dem, energy_limit: float, speed_limit: float, max_time: float, min_ti
         prune: called after every chunk with the system; returns None or a (bodies,) bool mask of
             the bodies still counted (the others were taken out of the contacts, ``active`` = 0:
             stones that rolled off the mound). Energy and speed are those of the counted bodies.
+        window: > 0: the speed compared with ``speed_limit`` is that of every body's centre of
+            mass averaged over the last ``window`` seconds (its displacement / window): a stone
+            still sliding or rolling away drifts, a clump rocking on its tips in place does not
+            (it rocks for seconds, and among thousands of stones one always does). 0: the
+            largest sphere speed now.
 
     Returns:
         (time settled [s], final kinetic energy [J], final largest sphere speed [m/s], whether
@@ -487,16 +497,29 @@ def settle(dem, energy_limit: float, speed_limit: float, max_time: float, min_ti
     t = 0.0
     ke = speed = math.inf
     live = None
+    lag = max(1, round(window / chunk)) if window > 0 else 0
+    history = [np.array(dem.host("body_position"), copy=True)] if lag else []
     while t < max_time - 1e-12:
         dem.advance(chunk)
         t += chunk
         if prune is not None:
             live = prune(dem)
         ke = _kinetic_energy(dem, live)
-        v = dem.host("velocity")
-        if live is not None:
-            v = v[live[dem.host("body_id")]]
-        speed = float(np.sqrt(np.max(np.sum(v * v, axis=1)))) if len(v) else 0.0
+        if lag:
+            history.append(np.array(dem.host("body_position"), copy=True))
+            if len(history) <= lag:
+                speed = math.inf  # not yet a whole window
+            else:
+                drift = history[-1] - history.pop(0)
+                if live is not None:
+                    drift = drift[live]
+                speed = (float(np.sqrt(np.max(np.sum(drift * drift, axis=1)))) / (lag * chunk)
+                         if len(drift) else 0.0)
+        else:
+            v = dem.host("velocity")
+            if live is not None:
+                v = v[live[dem.host("body_id")]]
+            speed = float(np.sqrt(np.max(np.sum(v * v, axis=1)))) if len(v) else 0.0
         if report is not None:
             report(t, dem.steps)
         if t >= min_time and ke < energy_limit and speed < speed_limit:
@@ -695,8 +718,8 @@ def deposit(cfg: MoundConfig, crest_x: float, flume: Flume, gravity: float = 9.8
     dem2 = _new_system(cfg, flume, kept, None, gravity)
     speed_limit = math.sqrt(2.0 * cfg.settle_energy_ratio * gravity * cfg.d50)
     prune = rolled_off(cfg, crest_x, flume)
-    t2, ke, speed, ok2 = settle(dem2, limit_kept, speed_limit, cfg.max_settle_time_s, 5 * chunk,
-                                chunk, later, prune=prune)
+    t2, ke, speed, ok2 = settle(dem2, limit_kept, speed_limit, cfg.max_settle_time_s,
+                                DRIFT_WINDOW_S, chunk, later, prune=prune, window=DRIFT_WINDOW_S)
     live = prune(dem2)
     moved = _read_stones(dem2, kept)
     final = Stones(moved.diameter[live], moved.mass[live], moved.sphere_center[live],
