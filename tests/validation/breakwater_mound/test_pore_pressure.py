@@ -40,10 +40,10 @@ OPEN = POINTS * np.array([[0.0], [1.0], [1.0]]) + np.array([[3.0], [0.0], [0.0]]
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
-    "measured (h3, layer pitch 0.3 t): pore / open-water pressure 1.012 under the caisson, "
-    "1.001 under the crest, 1.183 at the slope toe (z = 0.15 m, < h above the floor); U / "
-    "p_open(z_b) L B = 1.256 (U = 15.2 kN, about 0.96 of rho g (1.3 m - z_b) L B): the water "
-    "just under the caisson's base reads ~20 % above the open water at that height (README)"))
+    "measured (h19 mound, layer pitch 0.3 t): pore / open-water pressure 1.009 under the "
+    "caisson, 0.996 under the crest, 1.003 at the slope toe (h3's mound: 1.183 there); U / "
+    "p_open(z_b) L B = 1.251 (U = 15.3 kN): the water just under the caisson's base reads "
+    "~25 % above the open water at that height (README)"))
 def test_pore_pressure_is_hydrostatic_and_gives_the_uplift(record_validation):
     from pipelines.caisson_stability import StabilityProbeSet
     from pipelines.coupled_case import build_coupled_case
