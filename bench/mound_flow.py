@@ -17,6 +17,10 @@ Steps: ``tsunami prepare`` of that mound (timed; reused from runs/prepared when 
 (``phase_seconds`` of run.json), particle-steps per second and the threads, as JSON.
 
     python bench/mound_flow.py --copies 37 --max-steps 200 --threads 1
+
+Known (2026-12-17, h19): at 37 copies the seat on the bare stone tips does not come to rest in
+its 10 s (902 s wall) and leaves a stone 0.21 of its radius into the caisson, which the run
+refuses (tolerance 0.2): BENCHMARKS.md. Smaller ``--copies`` run through.
 """
 
 from __future__ import annotations
