@@ -6,13 +6,19 @@ in the flume's x-z plane (crest height and width, seaward (x min) and harbour-si
 run/rise, an optional berm on each slope). The mound spans the flume's width (y); the flume's side
 walls are DEM planes.
 
-Deposition (``deposit``): the stones are placed at random, without overlap, in the cells of a loose
-lattice over the mound's footprint (x walls at its two toes, the side walls, the floor), dropped
-under gravity and settled (``dem_stage.DemSystem``: Hertz contact with Tsuji damping, Coulomb
-friction) until their kinetic energy falls below ``settle_energy_ratio`` times M g d50; stones whose
-centre of mass lies above the trapezoid are then removed, the x walls taken away and the rest
-settled again, until in addition no stone is faster than sqrt(2 r g d50) (r the same ratio: no
-stone still rolling down a slope). Porosity is an output: one minus the stone volume fraction,
+Deposition (``deposit``): the stones are placed at random, without overlap, on the sites of a
+loose lattice in columns shaped like the mound (``place_stones``; x walls at its two toes, the side
+walls, the floor), dropped under gravity and settled (``dem_stage.DemSystem``: Hertz contact with
+Tsuji damping, Coulomb friction) until their kinetic energy falls below ``TRIM_ENERGY_FACTOR`` x
+``settle_energy_ratio`` times M g d50 (the heap is down); stones whose centre of mass lies above
+the trapezoid are then removed, the x walls taken away and the rest settled again in a fresh
+system (no contact history, as a run loads them), until the energy is below r M g d50 and no
+stone's centre of mass drifts faster than sqrt(2 r g d50) over ``DRIFT_WINDOW_S`` (r the same
+ratio: no stone still sliding or rolling down a slope; a clump rocking on its tips in place, which
+the contact law without rolling resistance damps slowly, does not count); a stone that rolls off
+the footprint meanwhile is removed too (``rolled_off``). Only the settled state is
+kept: the way there (drop height, the trim's timing) is a means of reaching a static packing.
+Porosity is an output: one minus the stone volume fraction,
 measured by sampling a regular grid of points in a box inside the mound (away from the walls, the
 floor and the slopes by two largest stones) and in the whole trapezoid.
 
@@ -44,6 +50,17 @@ Z85 = NormalDist().inv_cdf(NormalDist().cdf(-2.0) + 0.85 * (1.0 - 2.0 * NormalDi
 SHAPES = ("sphere", "clump4")
 #: ``pore_flow`` choices (``pipelines.mound_coupling``).
 PORE_FLOWS = ("unresolved", "none")
+#: the placed stones would fill their columns at this solid fraction (above random close packing,
+#: so the settled heap overfills the mound everywhere and the trim cuts it to shape) [-].
+PLACE_SOLID_FRACTION = 0.65
+#: after the trim, the speed limit sqrt(2 r g d50) applies to every stone's centre of mass
+#: averaged over this window (``settle(window=...)``) [s].
+DRIFT_WINDOW_S = 0.2
+#: the heap is trimmed once its kinetic energy is below this many times r M g d50 (rms speed
+#: sqrt(2 * 1000 r g d50), 8 cm/s for 0.3 m stones at r = 1e-6): the stones are down and only
+#: creep; the re-settling after the trim (every stone slower than sqrt(2 r g d50)) is the one
+#: that must reach rest, and a fresh system of the kept stones starts it anyway [-].
+TRIM_ENERGY_FACTOR = 1000.0
 
 
 @dataclass(frozen=True)
@@ -87,7 +104,7 @@ class MoundConfig:
     seed: int = field(default=0, metadata=meta("random seed of sizes and positions", ge=0))
     settle_energy_ratio: float = field(default=1.0e-6, metadata=meta(
         "r: settled when the kinetic energy < r M g d50 (rms speed < sqrt(2 r g d50)) and, after "
-        "the trim, every stone slower than sqrt(2 r g d50) [-]", gt=0, lt=1))
+        "the trim, every stone's centre drifting slower than sqrt(2 r g d50) [-]", gt=0, lt=1))
     max_settle_time_s: float = field(default=10.0, metadata=meta(
         "longest deposition (and, again, re-settling after the trim) [s]", gt=0))
     level_crest: bool = field(default=False, metadata=meta(
@@ -434,13 +451,15 @@ def _new_system(cfg: MoundConfig, flume: Flume, stones: Stones, x_walls: tuple[f
     return dem
 
 
-def _kinetic_energy(dem) -> float:
-    """Translational + rotational energy of the stones [J] (every template's inertia is
-    isotropic, so 0.5 I |omega|^2 with I the principal moment is exact)."""
-    m = dem.host("body_mass")
-    v = dem.host("body_velocity")
-    w = dem.host("body_omega")
-    inertia = dem.host("body_inertia").mean(axis=1)
+def _kinetic_energy(dem, live: np.ndarray | None = None) -> float:
+    """Translational + rotational energy of the stones (those where ``live``, (bodies,) bool) [J]
+    (every template's inertia is isotropic, so 0.5 I |omega|^2 with I the principal moment is
+    exact)."""
+    sel = slice(None) if live is None else live
+    m = dem.host("body_mass")[sel]
+    v = dem.host("body_velocity")[sel]
+    w = dem.host("body_omega")[sel]
+    inertia = dem.host("body_inertia")[sel].mean(axis=1)
     return 0.5 * float(np.sum(m * np.sum(v * v, axis=1)) + np.sum(inertia * np.sum(w * w, axis=1)))
 
 
@@ -452,7 +471,8 @@ def _read_stones(dem, stones: Stones) -> Stones:
 
 
 def settle(dem, energy_limit: float, speed_limit: float, max_time: float, min_time: float,
-           chunk: float, report: Callable[[float, int], None] | None = None,
+           chunk: float, report: Callable[[float, int], None] | None = None, *,
+           prune: Callable[[Any], np.ndarray | None] | None = None, window: float = 0.0,
            ) -> tuple[float, float, float, bool]:
     """Advance in chunks until the kinetic energy is below ``energy_limit`` and no sphere moves
     faster than ``speed_limit`` (after ``min_time``).
@@ -460,23 +480,83 @@ def settle(dem, energy_limit: float, speed_limit: float, max_time: float, min_ti
     The energy says the packing as a whole is at rest; the speed that no single stone is still
     rolling or sliding down a slope (its energy is a small part of the total).
 
+    Args:
+        prune: called after every chunk with the system; returns None or a (bodies,) bool mask of
+            the bodies still counted (the others were taken out of the contacts, ``active`` = 0:
+            stones that rolled off the mound). Energy and speed are those of the counted bodies.
+        window: > 0: the speed compared with ``speed_limit`` is that of every body's centre of
+            mass averaged over the last ``window`` seconds (its displacement / window): a stone
+            still sliding or rolling away drifts, a clump rocking on its tips in place does not
+            (it rocks for seconds, and among thousands of stones one always does). 0: the
+            largest sphere speed now.
+
     Returns:
         (time settled [s], final kinetic energy [J], final largest sphere speed [m/s], whether
         both limits were reached).
     """
     t = 0.0
     ke = speed = math.inf
+    live = None
+    lag = max(1, round(window / chunk)) if window > 0 else 0
+    history = [np.array(dem.host("body_position"), copy=True)] if lag else []
     while t < max_time - 1e-12:
         dem.advance(chunk)
         t += chunk
-        ke = _kinetic_energy(dem)
-        v = dem.host("velocity")
-        speed = float(np.sqrt(np.max(np.sum(v * v, axis=1))))
+        if prune is not None:
+            live = prune(dem)
+        ke = _kinetic_energy(dem, live)
+        if lag:
+            history.append(np.array(dem.host("body_position"), copy=True))
+            if len(history) <= lag:
+                speed = math.inf  # not yet a whole window
+            else:
+                drift = history[-1] - history.pop(0)
+                if live is not None:
+                    drift = drift[live]
+                speed = (float(np.sqrt(np.max(np.sum(drift * drift, axis=1)))) / (lag * chunk)
+                         if len(drift) else 0.0)
+        else:
+            v = dem.host("velocity")
+            if live is not None:
+                v = v[live[dem.host("body_id")]]
+            speed = float(np.sqrt(np.max(np.sum(v * v, axis=1)))) if len(v) else 0.0
         if report is not None:
             report(t, dem.steps)
         if t >= min_time and ke < energy_limit and speed < speed_limit:
             return t, ke, speed, True
     return t, ke, speed, False
+
+
+def rolled_off(cfg: MoundConfig, crest_x: float, flume: Flume):
+    """A ``settle`` pruner: stones whose centre of mass has left the footprint (beyond a toe, or
+    below the floor) are taken out of the contacts; it returns the mask of the others.
+
+    After the trim a few stones roll down a slope and on over the floor, where a clump rocks
+    on its tips for seconds; they are no part of the mound (the trim would remove them: their
+    centre is above the mound's surface, which is the floor there).
+    """
+    ver = profile_vertices(cfg, crest_x)
+    xa, xb = float(ver[0, 0]), float(ver[-1, 0])
+    live: list[np.ndarray] = []
+
+    def prune(dem) -> np.ndarray:
+        com = dem.host("body_position")
+        if not live:
+            live.append(np.ones(len(com), dtype=bool))
+        out = (com[:, 0] < xa) | (com[:, 0] > xb) | (com[:, 2] < flume.lower[2])
+        gone = out & live[0]
+        if np.any(gone):
+            live[0] &= ~out
+            active = dem.host("active")
+            active[np.isin(dem.host("body_id"), np.flatnonzero(gone))] = 0
+            dem.set_host("active", active)
+            for name in ("body_velocity", "body_omega", "body_momentum"):
+                values = dem.host(name)
+                values[gone] = 0.0
+                dem.set_host(name, values)
+        return live[0]
+
+    return prune
 
 
 @dataclass
@@ -497,29 +577,39 @@ class Deposit:
     sub_steps: int
     wall_time_s: float
     crest_x: float
+    rolled_off: int = 0  # of the removed: kept by the trim, then rolled off the footprint
+    deposition_sub_steps: int = 0  # before the trim
+    deposition_wall_s: float = 0.0  # placing, dropping and trimming [s]
 
     def summary(self) -> dict[str, Any]:
         """Plain numbers for the JSON file and the report."""
         return {
             "stones": int(len(self.stones.mass)), "placed": self.placed, "removed": self.removed,
+            "rolled_off": self.rolled_off,
             "placed_mass_kg": self.placed_mass_kg, "removed_mass_kg": self.removed_mass_kg,
             "kept_mass_kg": float(self.stones.mass.sum()),
             "deposition_time_s": self.deposition_time_s, "resettle_time_s": self.resettle_time_s,
             "settled": self.settled, "kinetic_energy_j": self.kinetic_energy_j,
             "max_speed_m_s": self.max_speed_m_s,
             "sub_steps": self.sub_steps, "wall_time_s": self.wall_time_s,
+            "deposition_sub_steps": self.deposition_sub_steps,
+            "deposition_wall_s": self.deposition_wall_s,
             "crest_center_x_m": self.crest_x, **self.porosity,
         }
 
 
 def place_stones(cfg: MoundConfig, crest_x: float, flume: Flume) -> tuple[Stones, tuple[float,
                                                                                        float]]:
-    """Stones in the cells of a loose lattice over the footprint, at random in their cells.
+    """Stones on the sites of a loose lattice in columns shaped like the mound, turned at random.
 
-    Enough stones that, settled at a solid fraction of 0.65 (above random close packing), they
-    would fill the footprint's box to one largest stone above the crest. The lattice cell is
-    1.1 bounding diameters of the largest stone; each stone sits at a random point of its cell
-    with room to spare, turned at random: no two overlap.
+    Each lattice column (x, y) holds enough stones that, settled at a solid fraction of
+    ``PLACE_SOLID_FRACTION`` (above random close packing), they would fill it to one largest
+    stone above the mound's highest surface over the column: over the crest as high as before,
+    over the slopes less, so fewer stones fall and fewer are trimmed. The sites are stacked
+    body-centred (odd layers shifted by half a cell in x and y, layers 1/sqrt(2) cell apart), the
+    cell 1.1 bounding diameters of the largest stone: neighbouring sites are one cell apart, and
+    each stone sits within (cell - largest bounding diameter) / 2 of its site, so no two overlap;
+    the cloud is 0.71 times as tall as a simple cubic one (a shorter fall, a slower impact).
 
     Returns:
         The stones and the x of the two toe walls [m].
@@ -528,28 +618,45 @@ def place_stones(cfg: MoundConfig, crest_x: float, flume: Flume) -> tuple[Stones
     ver = profile_vertices(cfg, crest_x)
     xa, xb = float(ver[0, 0]), float(ver[-1, 0])
     lo, hi = flume.lower, flume.upper
-    d_lo, d_hi = cfg.size_range
+    d_hi = cfg.size_range[1]
     template_c, template_r = _template(cfg.shape)
     bound_max = float(stone_scale(cfg.shape, np.array([d_hi]))[0])
     cell = 1.1 * bound_max
+    pitch = cell / math.sqrt(2.0)
     nx = max(int((xb - xa) // cell), 1)
     ny = max(int((hi[1] - lo[1]) // cell), 1)
+    # odd layers are shifted by half a cell: one column fewer where the shift leaves no room
+    nx_odd = nx if xb - xa >= (nx + 0.5) * cell else nx - 1
+    ny_odd = ny if hi[1] - lo[1] >= (ny + 0.5) * cell else ny - 1
+    x0 = xa + 0.5 * (xb - xa - (nx + 0.5 * (nx_odd == nx)) * cell)
+    y0 = lo[1] + 0.5 * (hi[1] - lo[1] - (ny + 0.5 * (ny_odd == ny)) * cell)
     d_mean3 = np.mean(draw_diameters(cfg, 4096, np.random.default_rng(cfg.seed + 1)) ** 3)
-    target = 0.65 * (xb - xa) * (hi[1] - lo[1]) * (cfg.crest_height_m + d_hi)
-    n = math.ceil(target / (math.pi / 6.0 * d_mean3))
-    nz = math.ceil(n / (nx * ny))
-    n = nx * ny * nz
+    stone_volume = math.pi / 6.0 * d_mean3
+    xs = x0 + (np.arange(nx) + 0.5) * cell
+    span = np.linspace(-0.5 * cell, 0.5 * cell, 9)
+    surface = np.array([profile_height(ver, x + span).max() for x in xs])
+    per_column = np.ceil(PLACE_SOLID_FRACTION * cell * cell * (surface + d_hi)
+                         / stone_volume).astype(np.int64)
+    sites = []
+    for ix in range(nx):
+        for iy in range(ny):
+            placed, iz = 0, 0
+            while placed < per_column[ix]:
+                odd = iz % 2
+                if not odd or (ix < nx_odd and iy < ny_odd):
+                    sites.append((x0 + (ix + 0.5 + 0.5 * odd) * cell,
+                                  y0 + (iy + 0.5 + 0.5 * odd) * cell,
+                                  lo[2] + 0.55 * cell + iz * pitch))
+                    placed += 1
+                iz += 1
+    site = np.array(sites)
+    # order by height, then x and y: the lowest layer first (body order = lattice order)
+    site = site[np.lexsort((site[:, 1], site[:, 0], site[:, 2]))]
+    n = len(site)
     diameter = draw_diameters(cfg, n, rng)
     bound = stone_scale(cfg.shape, diameter)
-    ix, iy, iz = np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij")
-    cell_lo = np.stack([xa + (xb - xa - nx * cell) / 2 + ix.ravel() * cell,
-                        lo[1] + (hi[1] - lo[1] - ny * cell) / 2 + iy.ravel() * cell,
-                        lo[2] + 0.05 * cell + iz.ravel() * cell], axis=1)
-    # order by height, then x and y: the lowest layer first (body order = lattice order)
-    order = np.lexsort((cell_lo[:, 1], cell_lo[:, 0], cell_lo[:, 2]))
-    cell_lo = cell_lo[order]
-    room = cell - bound  # per stone, >= 0.1 bound_max
-    center = cell_lo + 0.5 * bound[:, None] + rng.random((n, 3)) * room[:, None]
+    jitter = (cell - bound_max) / (2.0 * math.sqrt(3.0))  # |offset| <= (cell - bound_max) / 2
+    center = site + (2.0 * rng.random((n, 3)) - 1.0) * jitter
     rot = _random_rotations(rng, n)
     rel = np.einsum("nij,kj->nki", rot, template_c)
     sphere_center = center[:, None, :] + rel * bound[:, None, None]
@@ -585,14 +692,15 @@ def deposit(cfg: MoundConfig, crest_x: float, flume: Flume, gravity: float = 9.8
     start = time.perf_counter()
     stones, x_walls = place_stones(cfg, crest_x, flume)
     placed, placed_mass = len(stones.mass), float(stones.mass.sum())
-    limit = cfg.settle_energy_ratio * placed_mass * gravity * cfg.d50
+    limit = TRIM_ENERGY_FACTOR * cfg.settle_energy_ratio * placed_mass * gravity * cfg.d50
     dem = _new_system(cfg, flume, stones, x_walls, gravity)
     top = float(stones.sphere_center[..., 2].max()) - flume.lower[2]
     fall = math.sqrt(2.0 * top / gravity)
     chunk = 0.02
-    # before the trim the packing as a whole must be at rest; after it every stone
+    # before the trim the heap as a whole must be down; after it every stone at rest
     t1, _, _, ok1 = settle(dem, limit, math.inf, cfg.max_settle_time_s, fall, chunk, progress)
     steps = dem.steps
+    trim_wall = time.perf_counter() - start
     settled = _read_stones(dem, stones)
     com = stone_centers(dem)
     keep = trim_mask(cfg, crest_x, flume, com, settled)
@@ -609,14 +717,19 @@ def deposit(cfg: MoundConfig, crest_x: float, flume: Flume, gravity: float = 9.8
 
     dem2 = _new_system(cfg, flume, kept, None, gravity)
     speed_limit = math.sqrt(2.0 * cfg.settle_energy_ratio * gravity * cfg.d50)
-    t2, ke, speed, ok2 = settle(dem2, limit_kept, speed_limit, cfg.max_settle_time_s, 5 * chunk,
-                                chunk, later)
-    final = _read_stones(dem2, kept)
+    prune = rolled_off(cfg, crest_x, flume)
+    t2, ke, speed, ok2 = settle(dem2, limit_kept, speed_limit, cfg.max_settle_time_s,
+                                DRIFT_WINDOW_S, chunk, later, prune=prune, window=DRIFT_WINDOW_S)
+    live = prune(dem2)
+    moved = _read_stones(dem2, kept)
+    final = Stones(moved.diameter[live], moved.mass[live], moved.sphere_center[live],
+                   moved.sphere_radius[live])
     pores = porosities(cfg, crest_x, flume, final.sphere_center.reshape(-1, 3),
                        final.sphere_radius.ravel())
-    return Deposit(final, placed_mass, float(settled.mass[~keep].sum()), placed,
-                   int((~keep).sum()), t1, t2, bool(ok1 and ok2), ke, speed, pores,
-                   steps + dem2.steps, time.perf_counter() - start, crest_x)
+    removed_mass = float(settled.mass[~keep].sum()) + float(kept.mass[~live].sum())
+    return Deposit(final, placed_mass, removed_mass, placed, int((~keep).sum() + (~live).sum()),
+                   t1, t2, bool(ok1 and ok2), ke, speed, pores, steps + dem2.steps,
+                   time.perf_counter() - start, crest_x, int((~live).sum()), steps, trim_wall)
 
 
 def system_of(cfg: MoundConfig, flume: Flume, stones: Stones, gravity: float = 9.81):
