@@ -215,22 +215,26 @@ def test_impact_record_reduced_on_the_device():
     assert 0.966 * peak < imp_cpu["peak_force_magnitude_n"] < 1.036 * peak
 
 
+def _qdem_block(backend: str):
+    """A finalised 2 x 2 x 2-cell QDEM block (Hertz contacts, Mohr-Coulomb) on ``backend``."""
+    from dem_stage import ContactModel, DemSystem, FailureCriterion, box_lattice
+
+    dem = DemSystem(ContactModel(law="hertz", restitution=0.5, friction=0.5, reference_speed=1.0),
+                    gravity=(0.0, 0.0, -9.81), backend=backend)
+    dem.add_qdem_body(box_lattice([0.0, 0.0, 0.05], [0.1, 0.1, 0.15], 0.05), density=2000.0,
+                      youngs_modulus=1e6, poisson_ratio=0.2,
+                      failure=FailureCriterion("mohr_coulomb", 30.0, 600.0, 5.0), name="block")
+    dem.finalize()
+    return dem
+
+
 def test_residual_strength_on_the_device():
     """``fem.residual_strength_fraction`` on cuda: the hand-over scales f_t and f_c of failed
     quadruples (``DemSystem.scale_strengths``) and kappa_u follows; the kernels' device arrays
     and the host copies hold the same values as the CPU system's."""
-    from dem_stage import ContactModel, DemSystem, FailureCriterion, box_lattice
-
     out = {}
     for backend in ("cpu", "cuda"):
-        dem = DemSystem(ContactModel(law="hertz", restitution=0.5, friction=0.5,
-                                     reference_speed=1.0), gravity=(0.0, 0.0, -9.81),
-                        backend=backend)
-        lattice = box_lattice([0.0, 0.0, 0.05], [0.1, 0.1, 0.15], 0.05)
-        dem.add_qdem_body(lattice, density=2000.0, youngs_modulus=1e6, poisson_ratio=0.2,
-                          failure=FailureCriterion("mohr_coulomb", 30.0, 600.0, 5.0),
-                          name="block")
-        dem.finalize()
+        dem = _qdem_block(backend)
         before = np.array(dem.host("element_tensile_strength"), copy=True)
         kappa_before = np.array(dem.host("element_ultimate_index"), copy=True)
         dem.scale_strengths([0, 2], 0.25)
@@ -255,18 +259,9 @@ def test_unit_strengths_on_the_device():
     """``[structure.joints]`` on cuda: the hand-over gives the quadruples inside a block the
     units' f_t, f_c and G_f (``DemSystem.set_strengths``) and kappa_u follows; the kernels'
     device arrays and the host copies hold the same values as the CPU system's."""
-    from dem_stage import ContactModel, DemSystem, FailureCriterion, box_lattice
-
     out = {}
     for backend in ("cpu", "cuda"):
-        dem = DemSystem(ContactModel(law="hertz", restitution=0.5, friction=0.5,
-                                     reference_speed=1.0), gravity=(0.0, 0.0, -9.81),
-                        backend=backend)
-        lattice = box_lattice([0.0, 0.0, 0.05], [0.1, 0.1, 0.15], 0.05)
-        dem.add_qdem_body(lattice, density=2000.0, youngs_modulus=1e6, poisson_ratio=0.2,
-                          failure=FailureCriterion("mohr_coulomb", 30.0, 600.0, 5.0),
-                          name="block")
-        dem.finalize()
+        dem = _qdem_block(backend)
         kappa_before = np.array(dem.host("element_ultimate_index"), copy=True)
         dem.set_strengths([0, 2], 60.0, 1200.0, 20.0)
         dem.set_ultimate_index()
