@@ -366,10 +366,9 @@ def build_handover(
         # the particles in the structure's frame (the inverse of the map above)
         own = box_lo + (pos - lo) * ((box_hi - box_lo) / (hi - lo))
         extent = box_hi - box_lo
-        joint = handover_math.joint_elements(own, tets, box_lo, joints.spacing, joints.offset,
-                                             extent=extent)
         block = handover_math.block_index(own, box_lo, np.asarray(joints.spacing, float),
                                           np.asarray(joints.offset, float), 2, extent)
+        joint = handover_math.joint_elements(block, tets)
         transfer.update({
             "joint_elements": int(joint.sum()), "unit_elements": int((~joint).sum()),
             "joint_elements_failed": int((joint & failed_q).sum()),

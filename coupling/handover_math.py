@@ -519,8 +519,7 @@ def block_index(points: np.ndarray, origin: np.ndarray, spacing: np.ndarray,
     return out
 
 
-def joint_elements(points: np.ndarray, tets: np.ndarray, origin, spacing, offset=(0.0, 0.0, 0.0),
-                   course_axis: int = 2, extent=None) -> np.ndarray:
+def joint_elements(block: np.ndarray, tets: np.ndarray) -> np.ndarray:
     """Quadruples whose particles lie in two or more blocks: the ones a joint plane cuts.
 
     Discrete-element masonry: the units stay whole and the structure fails along its joints
@@ -529,8 +528,8 @@ def joint_elements(points: np.ndarray, tets: np.ndarray, origin, spacing, offset
     bodies by construction (no other quadruple joins two blocks).
 
     Args:
-        points: (n, 3) lattice particles [m]; tets: (m, 4) quadruples.
-        origin, spacing, offset, course_axis, extent: the joint planes (``block_index``).
+        block: (n, 3) block indices of the lattice particles (``block_index``).
+        tets: (m, 4) quadruples.
 
     Returns:
         (m,) bool, True for a joint quadruple.
@@ -541,9 +540,5 @@ def joint_elements(points: np.ndarray, tets: np.ndarray, origin, spacing, offset
         Lourenco, P. B. (1996). Computational strategies for masonry structures. PhD thesis,
         TU Delft, ISBN 90-407-1221-2.
     """
-    block = block_index(points, np.asarray(origin, dtype=np.float64),
-                        np.asarray(spacing, dtype=np.float64),
-                        np.asarray(offset, dtype=np.float64), course_axis,
-                        None if extent is None else np.asarray(extent, dtype=np.float64))
-    per_tet = block[np.asarray(tets, dtype=np.int64)]  # (m, 4, 3)
+    per_tet = np.asarray(block)[np.asarray(tets, dtype=np.int64)]  # (m, 4, 3)
     return np.any(per_tet != per_tet[:, :1], axis=(1, 2))

@@ -424,6 +424,11 @@ class Stones:
     sphere_center: np.ndarray  # (m, k, 3) [m]
     sphere_radius: np.ndarray  # (m, k) [m]
 
+    def select(self, mask: np.ndarray) -> Stones:
+        """The stones where ``mask`` ((m,) bool) is True, in the same order."""
+        return Stones(self.diameter[mask], self.mass[mask], self.sphere_center[mask],
+                      self.sphere_radius[mask])
+
 
 def _new_system(cfg: MoundConfig, flume: Flume, stones: Stones, x_walls: tuple[float, float]
                 | None, gravity: float):
@@ -704,8 +709,7 @@ def deposit(cfg: MoundConfig, crest_x: float, flume: Flume, gravity: float = 9.8
     settled = _read_stones(dem, stones)
     com = stone_centers(dem)
     keep = trim_mask(cfg, crest_x, flume, com, settled)
-    kept = Stones(settled.diameter[keep], settled.mass[keep], settled.sphere_center[keep],
-                  settled.sphere_radius[keep])
+    kept = settled.select(keep)
     if len(kept.mass) == 0:
         raise ScenarioError("structure.mound: no stone settled inside the mound's shape; expected "
                             "a crest at least a few stones high and wide")
@@ -722,8 +726,7 @@ def deposit(cfg: MoundConfig, crest_x: float, flume: Flume, gravity: float = 9.8
                                 DRIFT_WINDOW_S, chunk, later, prune=prune, window=DRIFT_WINDOW_S)
     live = prune(dem2)
     moved = _read_stones(dem2, kept)
-    final = Stones(moved.diameter[live], moved.mass[live], moved.sphere_center[live],
-                   moved.sphere_radius[live])
+    final = moved.select(live)
     pores = porosities(cfg, crest_x, flume, final.sphere_center.reshape(-1, 3),
                        final.sphere_radius.ravel())
     removed_mass = float(settled.mass[~keep].sum()) + float(kept.mass[~live].sum())
