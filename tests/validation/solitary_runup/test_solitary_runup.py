@@ -64,10 +64,10 @@ def test_runup_probe_reads_the_still_water_shoreline():
     assert abs((r1 - level1) - (r0 - level0)) <= 0.5 * dx
 
 
-UNRESOLVED = ("d/dx = 10, h = 2 dx (measured 2026-12-18): R/d = 0.069 against 0.0861 (-20 %), all of "
-              "it the tip's creep up the slope while the still water settles (the wave adds "
-              "0.3 mm of the law's 25.7 mm); d/dx = 20: 0.062 (-28 %), the wave lifting the tip "
-              "to 4.0 mm above the still-water line (README.md)")
+UNRESOLVED = ("d/dx = 10, h = 2 dx, no Monaghan term (measured 2026-12-18): R/d = 0.068 against "
+              "0.0861 (-21 %), all of it the tip's creep up the slope while the still water "
+              "settles (the wave adds 0.3 mm of the law's 25.7 mm); d/dx = 20: 0.062 (-28 %), the "
+              "wave lifting the tip to 4.0 mm above the still-water line (README.md)")
 
 
 @pytest.mark.slow

@@ -20,12 +20,11 @@ QUIET_S = 0.2  # the wave has not reached g1 yet (eta/H < 1e-3 there): the still
 T_END_S = 4.95  # the crest passes g4 at 4.26 s; the profile window ends 2/(k c) = 0.67 s later
 
 # Relative to H (heights, loss, profile RMS) and to c (celerity); README.md says why each bound is
-# what it is. "loss_10_depths" (crest height at g1 minus at g4, 10 depths further) is issue 16's
-# target; the same bounds hold at h/dx = 10 (the built-in spacing) and h/dx = 20 (slow), which
-# must in addition change the crest less from g1 to g4 than h/dx = 10.
-TOLERANCE = {"height_first": 0.06, "height_all": 0.20, "celerity": 0.05, "profile": 0.08,
+# what it is. "loss_10_depths" (crest height at g1 minus at g4, 10 depths further) and the
+# celerity's 1 % are issue 16's targets; the same bounds hold at h/dx = 10 (the built-in spacing)
+# and h/dx = 20 (slow), which must in addition change the crest less from g1 to g4 than h/dx = 10.
+TOLERANCE = {"height_first": 0.06, "height_all": 0.20, "celerity": 0.01, "profile": 0.08,
              "loss_10_depths": 0.02}
-CELERITY_TARGET = 0.01  # issue 16's (test_celerity_within_one_percent); the case's own is 5 %
 
 
 def crest(t: np.ndarray, eta: np.ndarray) -> tuple[float, float]:
@@ -112,10 +111,10 @@ def report_and_check(m: dict, tol: dict, record=None, label: str = "") -> None:
     assert m["leaks"] == 0
 
 
-@pytest.mark.heavy(cpu_s=75)  # CPU seconds measured warm (tests/conftest.py: scheduled first)
+@pytest.mark.heavy(cpu_s=50)  # CPU seconds measured warm (tests/conftest.py: scheduled first)
 def test_paddle_stroke_and_solitary_wave_at_gauges(tmp_path, record_validation):
     """h/dx = 10: the paddle ends its stroke at S; the wave matches H and sech^2, loses at most
-    2 % of H over 10 depths (issue 16) and keeps its celerity within 5 % (README)."""
+    2 % of H over 10 depths and keeps its celerity within 1 % of sqrt(g (h + H)) (issue 16)."""
     m = measure(tmp_path, [])
     ts = m["scenario"].tsunami
     stroke = cm.goring_stroke(ts.height_m, ts.still_water_m, ts.wave_theory)
@@ -125,23 +124,9 @@ def test_paddle_stroke_and_solitary_wave_at_gauges(tmp_path, record_validation):
 
 
 @pytest.mark.slow
-@pytest.mark.heavy(cpu_s=75)
-@pytest.mark.xfail(reason="measured +1.08 % at h/dx = 10 (2026-12-18): the crest runs 1.1 % fast "
-                          "at alpha 0.01 and 0.02 and at c0 = 15, 20, 30 c (README)", strict=True)
-def test_celerity_within_one_percent(tmp_path):
-    """Issue 16's celerity target at the built-in h/dx = 10: within 1 % of sqrt(g (h + H))."""
-    m = measure(tmp_path, [])
-    assert abs(m["celerity"] / m["c"] - 1.0) <= CELERITY_TARGET
-
-
-@pytest.mark.slow
-@pytest.mark.heavy(cpu_s=1200)  # make validate: started first
-@pytest.mark.xfail(reason="measured 2026-12-18: h/dx = 20 loses 1.77 % of H from g1 to g4, "
-                          "within 2 % but more than the 1.38 % of h/dx = 10 (not convergent); its "
-                          "heights +0.7 / +0.1 / -0.8 / -1.1 % and celerity +0.74 % pass (README)",
-                   strict=True)
+@pytest.mark.heavy(cpu_s=300)  # make validate: started first
 def test_solitary_wave_converges(tmp_path, record_validation):
-    """h/dx = 20 (about 15 min on one core): the same checks hold, and the crest changes less over
+    """h/dx = 20 (about 5 min on one core): the same checks hold, and the crest changes less over
     the 10 depths from g1 to g4 than at h/dx = 10 (issue 16: convergent)."""
     coarse = measure(tmp_path / "h_dx_10", [])
     fine = measure(tmp_path / "h_dx_20", ["sph.particle_spacing_m=0.0125"])
