@@ -28,8 +28,8 @@ tangentially (Lind et al. 2012). Defaults keep every scenario's physics as it wa
 20 steps, diffusion off, no shifting. ``solitary-wave-2d`` (a long wave over many depths) uses
 the hydrostatic-consistent diffusion (delta 0.4) without the Shepard filter, h = 2 dx and no
 Monaghan term (the diffusion alone keeps the 5 s run quiet; alpha 0.001 already costs 0.8 % of H
-over 10 depths at h/dx = 20, alpha 0.01 on a floor's pairs 6 %): its crest loses 0.75 % of H over
-10 depths at h/dx = 10 and gains 0.3 % at 20 (tests/validation/solitary_wave/README.md).
+over 10 depths at h/dx = 20, alpha 0.01 on a floor's pairs 6 %): its crest loses 1.2 % of H over
+10 depths at h/dx = 10 and 0.06 % at 20 (tests/validation/solitary_wave/README.md).
 Shifting made the crest loss larger on that case, also with ``shifting_correction`` (the
 shifted particle's density and velocity re-interpolated onto its new position, the first-order
 ALE terms), and it lifts the water's centre of mass; so it is off everywhere.

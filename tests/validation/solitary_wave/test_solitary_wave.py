@@ -16,7 +16,13 @@ from pipelines.runner import Runner
 from pipelines.scenario import load_scenario
 
 GAUGES = ("g1", "g2", "g3", "g4")  # 11.6 h .. 21.6 h in front of the paddle, in the free wave
-QUIET_S = 0.2  # the wave has not reached g1 yet (eta/H < 1e-3 there): the still-water reading
+# eta is the reading minus the still level just in front of the wave: its mean over PRE_WAVE_S
+# ending when the wave's front reaches the gauge, k c (t_crest - t) = FRONT (sech^2(4.1) = 1.1e-3,
+# eta/H < 1e-3 before). Not the reading at t = 0: the SPH still water's surface reading rises by
+# 0.05 dx over the first 1.5 s (the free-surface rows rearranging; README), and the wave runs on
+# that level.
+FRONT = 4.1
+PRE_WAVE_S = 0.2
 T_END_S = 4.95  # the crest passes g4 at 4.26 s; the profile window ends 2/(k c) = 0.67 s later
 
 # Relative to H (heights, loss, profile RMS) and to c (celerity); README.md says why each bound is
@@ -60,19 +66,23 @@ def measure(tmp_path, overrides: list[str]) -> dict:
     t = rows[:, 0]
     ts = scn.tsunami
     height, depth, g = ts.height_m, ts.still_water_m, scn.sph.gravity_m_s2
-    out = {"x": [], "t": [], "eta": [], "profile": [], "scenario": scn}
+    k, c = cm.solitary_wave_constants(height, depth, g, ts.wave_theory)
+    out = {"x": [], "t": [], "eta": [], "profile": [], "level_rise": [], "scenario": scn}
     assert [p.name for p in scn.probe][:len(GAUGES)] == list(GAUGES)
     for name in GAUGES:
         probe = next(p for p in scn.probe if p.name == name)
         level = rows[:, 1 + names.index(name)]
-        eta = level - level[t < QUIET_S].mean()
+        t_front = crest(t, level)[0] - FRONT / (k * c)
+        still = level[(t > t_front - PRE_WAVE_S) & (t <= t_front)].mean()
+        eta = level - still
         tc, hc = crest(t, eta)
         out["x"].append(probe.position_m[0])
         out["t"].append(tc)
         out["eta"].append(hc)
+        out["level_rise"].append(still - level[0])
         out["profile"].append(profile_error(t, eta, tc, height, depth, g, ts.wave_theory))
     out["celerity"] = float(np.polyfit(out["t"], out["x"], 1)[0])
-    out["c"] = cm.solitary_wave_constants(height, depth, g, ts.wave_theory)[1]
+    out["c"] = c
     out["loss_10_depths"] = (out["eta"][0] - out["eta"][-1]) / height  # g1 -> g4: 2.5 m = 10 h
     out["paddle_x"] = rows[:, 1 + names.index("paddle_x")]
     out["leaks"] = int(runner.system.leaks().sum())
@@ -84,9 +94,11 @@ def report_and_check(m: dict, tol: dict, record=None, label: str = "") -> None:
     scn = m["scenario"]
     height = scn.tsunami.height_m
     errors = [e / height - 1.0 for e in m["eta"]]
-    for name, x, e, p, tc in zip(GAUGES, m["x"], errors, m["profile"], m["t"], strict=True):
+    for name, x, e, p, tc, rise in zip(GAUGES, m["x"], errors, m["profile"], m["t"],
+                                       m["level_rise"], strict=True):
         print(f"{name} x = {x:.2f} m: crest {100 * e:+.1f} % of H, t = {tc:.3f} s, "
-              f"profile RMS {100 * p:.1f} % of H")
+              f"profile RMS {100 * p:.1f} % of H, still level in front of the wave "
+              f"{1000 * rise:+.2f} mm above the reading at t = 0")
     c_err = m["celerity"] / m["c"] - 1.0
     print(f"celerity {m['celerity']:.4f} m/s vs sqrt(g (h + H)) = {m['c']:.4f} m/s: "
           f"{100 * c_err:+.2f} %")
