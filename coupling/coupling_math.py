@@ -189,7 +189,9 @@ def solitary_wave_number(height: float, depth: float, theory: str = "boussinesq"
     """
     if theory == "rayleigh":
         return math.sqrt(3.0 * height / (4.0 * depth * depth * (depth + height)))
-    return math.sqrt(3.0 * height / (4.0 * depth**3))
+    if theory == "boussinesq":
+        return math.sqrt(3.0 * height / (4.0 * depth**3))
+    raise ValueError(f"solitary wave theory: expected one of {SOLITARY_THEORIES}, got {theory!r}")
 
 
 def solitary_wave_constants(height: float, depth: float, gravity: float,

@@ -114,3 +114,5 @@ def test_rayleigh_wave_number():
     assert abs(k_r - k_fenton) < 0.05 * k_fenton < abs(k_b - k_fenton)
     assert cm.solitary_wave_elevation(height, depth, G, 1 / k_r, "rayleigh") == pytest.approx(
         height / math.cosh(1.0) ** 2)
+    with pytest.raises(ValueError, match="kdv"):
+        cm.solitary_wave_number(height, depth, "kdv")

@@ -72,13 +72,13 @@ def measure(tmp_path, overrides: list[str]) -> dict:
     for name in GAUGES:
         probe = next(p for p in scn.probe if p.name == name)
         level = rows[:, 1 + names.index(name)]
-        t_front = crest(t, level)[0] - FRONT / (k * c)
+        tc, top = crest(t, level)
+        t_front = tc - FRONT / (k * c)
         still = level[(t > t_front - PRE_WAVE_S) & (t <= t_front)].mean()
         eta = level - still
-        tc, hc = crest(t, eta)
         out["x"].append(probe.position_m[0])
         out["t"].append(tc)
-        out["eta"].append(hc)
+        out["eta"].append(top - still)
         out["level_rise"].append(still - level[0])
         out["profile"].append(profile_error(t, eta, tc, height, depth, g, ts.wave_theory))
     out["celerity"] = float(np.polyfit(out["t"], out["x"], 1)[0])
