@@ -15,11 +15,11 @@ diffusion, viscosity, h), at a coarse dx = 0.03 m (d/10) for speed (a few second
   is one the wall pressure does not carry. Expected: every particle stays at least dx/4 above the
   surface (half-way). Strict xfail with the measurement.
 - Tangential wall force on the slope. A film at rest on the beach starts to slide at
-  g sin(beta): the wall's force on it is normal to the slope, its internal forces cancel. The wall
-  pressure of the solid particles (Adami et al. 2012, eq. 27) continues the fluid hydrostatically
-  into the wall, along the vertical, so the solid particles below a film carry part of its weight
-  vertically, and a vertical force has an up-slope part. Expected: the mean acceleration along
-  the slope in the first 0.01 s within 10 % of -g sin(beta). Strict xfail with the measurement.
+  g sin(beta): the wall's force on it is normal to the slope, its internal forces cancel.
+  Expected: the mean acceleration along the slope in the first 0.01 s within 10 % of
+  -g sin(beta). The film is 1.2 m long (40 dx, 1-3 layers): a film of 16 particles (0.4 m) is
+  mostly ends, and its ends slump (the twelfth session's correction of the eleventh's reading,
+  README).
 """
 
 import functools
@@ -120,17 +120,10 @@ def test_film_stays_on_its_layer_above_the_wall(flat_film):
     assert z.min() >= 0.25 * DX
 
 
-SLOPE_FORCE = ("the wall pressure's hydrostatic term carries the film vertically (measured "
-               "2026-12-18): a film of 1-2 layers at rest on the beach accelerates at -0.27 m/s^2 "
-               "along the slope in the first 0.01 s, 55 % of g sin(beta) = -0.49 m/s^2, with "
-               "every wall correction mode alike (README)")
-
-
-@pytest.mark.xfail(strict=True, reason=SLOPE_FORCE)
 def test_film_at_rest_on_the_beach_starts_to_slide_at_g_sin_beta(tmp_path):
     b = reference().beach.angle
-    x0, x1 = 0.6, 1.0
-    top = (x1 - TOE) / reference().beach.slope + DX  # one layer at x1, two at x0
+    x0, x1 = 0.3, 1.5
+    top = (x1 - TOE) / reference().beach.slope + DX  # one layer at x1, three at x0
     runner = film_case(tmp_path, "slope-film", True, top, x0, x1, T_SLOPE)
     result = runner.run()
     assert result.status == "completed", result.message
