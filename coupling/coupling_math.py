@@ -10,7 +10,9 @@ solid side of every pair use bitwise the same operands:
 
 * predictor v'_f = v_f^n + (g + pressure + viscous terms) dt,
 * velocity correction f_sf = alpha(r) (v_s - v'_f) / dt, applied as
-  v_f^{n+1} = v'_f + sum_s alpha(r_fs) V_s W_fs (v_s - v'_f) (the summed weight capped at 1), with
+  v_f^{n+1} = v'_f + sum_s alpha(r_fs) V_s W_fs (v_s - v'_f) (the summed weight capped at 1, and
+  divided out, so that the particle adopts the weighted solid velocity, when it is within dx/2
+  of a solid particle), with
   the opposite impulse m_f alpha V_s W_fs (v'_f - v_s) on the solid particle s,
 * alpha(r) = 1 for r <= dx/2 (the fluid particle is inside the solid particle's own volume),
   1 - 3 s^2 + 2 s^3 with s = (r - dx/2) / (dx/2) for dx/2 < r < dx (C1 smoothstep), and 0 for

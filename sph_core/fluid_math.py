@@ -468,7 +468,8 @@ def correction_pair_velocity(
     The solid side applies minus the same change times the fluid mass (momentum balances).
 
     Args:
-        w: pair weight alpha V_s W_fs [-] (the cap of the summed weight is applied outside).
+        w: pair weight alpha V_s W_fs [-] (the cap of the summed weight, and its division within
+            dx/2 of a solid particle, are applied outside).
         ux, uy, uz: u = v_s - v'_f [m/s].
         rx, ry, rz: r_fs = x_f - x_s [m]; r: |r_fs| > 0 [m].
         mode: 0, 1 or 2 (``WALL_CORRECTION``).

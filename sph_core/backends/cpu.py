@@ -430,8 +430,12 @@ def apply_velocity_correction(
 
     v_f <- v'_f + sum_s alpha(r_fs) V_s W_fs (v_s - v'_f), i.e. F_fs dt with
     f_fs = alpha (v_s - v'_f)/dt. The summed weight is capped at 1 (full adoption of the solid
-    velocity); the applied fraction of each pair, ``share[f]`` = scale of fluid particle f, lets the
-    solid side apply exactly the opposite momentum.
+    velocity), and a fluid particle within dx/2 of a solid particle (inside its own volume) gets
+    the full weight: its pair weights are divided by their sum, so it adopts the weighted solid
+    velocity. (Without that, a particle lodged in a body's edge, summed weight 0.14, crept
+    through the outer layer under the water's pressure: spheric2_convergence README.) The
+    applied fraction of each pair, ``share[f]`` = scale of fluid particle f, lets the solid side
+    apply exactly the opposite momentum.
 
     Args:
         f_pos, f_vel: (3, nf) fluid positions [m], predicted velocities [m/s] (updated in place).

@@ -499,7 +499,7 @@ def apply_velocity_correction(
     """Velocity-correction interaction of fluid with solid particles (Sakaguchi & Nishiura).
 
     v_f <- v'_f + scale_f sum_s alpha(r_fs) V_s W_fs (v_s - v'_f), with the summed weight capped
-    at 1; ``share[f]`` = scale_f.
+    at 1 and made 1 within dx/2 of a solid particle (``backends.cpu``); ``share[f]`` = scale_f.
 
     Args:
         f_pos, f_vel: (3, nf) fluid positions [m], predicted velocities [m/s] (updated in place).

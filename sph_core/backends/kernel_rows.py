@@ -303,8 +303,8 @@ def interpolation_pair(acc, b, rx, ry, rz, r2, args):
 
 
 def correction_pair(acc, s, rx, ry, rz, r2, args):
-    """Velocity correction of fluid a from solid s: weight alpha V_s W and the adopted velocity
-    change (``fluid_math.correction_pair_velocity``)."""
+    """Velocity correction of fluid a from solid s: weight alpha V_s W, the adopted velocity
+    change (``fluid_math.correction_pair_velocity``) and the nearest solid distance so far."""
     vxa, vya, vza, s_vel, s_volume, h, norm, spacing, mode = args
     volume_s = s_volume[s]  # the arrays read before the branch (``continuity_fluid_pair``)
     dvx, dvy, dvz = s_vel[0, s] - vxa, s_vel[1, s] - vya, s_vel[2, s] - vza
@@ -312,10 +312,10 @@ def correction_pair(acc, s, rx, ry, rz, r2, args):
     alpha = solid_contact_weight(r, spacing)
     if alpha == 0.0:
         return acc
-    wsum, ex_sum, ey_sum, ez_sum = acc
+    wsum, ex_sum, ey_sum, ez_sum, rmin = acc
     w = alpha * volume_s * kernel_w(r, h, norm)
     ex, ey, ez = correction_pair_velocity(w, dvx, dvy, dvz, rx, ry, rz, r, mode)
-    return wsum + w, ex_sum + ex, ey_sum + ey, ez_sum + ez
+    return wsum + w, ex_sum + ex, ey_sum + ey, ez_sum + ez, min(rmin, r)
 
 
 def correction_force_pair(acc, f, rx, ry, rz, r2, args):
@@ -423,16 +423,17 @@ def kick_row(i, vel, acc, dt):
 
 def velocity_correction_row(a, grid, f_pos, f_vel, f_tag, s_pos, s_vel, s_volume, s_cell_start, h,
                             norm, spacing, share, mode):
-    """Velocity correction of fluid particle a by the solids (``apply_velocity_correction``)."""
+    """Velocity correction of fluid particle a by the solids (``apply_velocity_correction``): the
+    summed weight capped at 1, and divided out within dx/2 of a solid particle (r_min)."""
     if f_tag[a] != 0:
         return  # a mirror ghost: sph_core.mirror copies its state from its partner
-    wsum, dvx, dvy, dvz = neighbour_sum_within(  # the correction vanishes beyond one spacing
-        (0.0, 0.0, 0.0, 0.0), f_pos[0, a], f_pos[1, a], f_pos[2, a], -1, grid, spacing,
+    wsum, dvx, dvy, dvz, rmin = neighbour_sum_within(  # the correction vanishes beyond one spacing
+        (0.0, 0.0, 0.0, 0.0, 1e30), f_pos[0, a], f_pos[1, a], f_pos[2, a], -1, grid, spacing,
         s_cell_start, s_pos, correction_pair,
         (f_vel[0, a], f_vel[1, a], f_vel[2, a], s_vel, s_volume, h, norm, spacing, mode),
         s_cell_start, s_pos, None, None)
     scale = 1.0
-    if wsum > 1.0:
+    if wsum > 1.0 or (rmin <= 0.5 * spacing and wsum > 0.0):
         scale = 1.0 / wsum
     share[a] = scale
     f_vel[0, a] += scale * dvx

@@ -92,3 +92,39 @@ def test_correction_balances_momentum_and_keeps_the_slip(form):
         assert u_slip < 0.99  # the wall's friction: part of the 0.9 m/s slip taken away
     else:
         assert u_slip == pytest.approx(1.0, abs=1e-12)  # the normal is vertical: no drag
+
+
+def lodged_particle(form: str) -> FluidSystem:
+    """``sliding_layer`` with its middle particle pushed into the wall, 0.2 dx above the centre of
+    a first-layer solid particle (inside that particle's own volume, r <= dx/2)."""
+    system = sliding_layer(form)
+    dx = system.params.spacing
+    f = system.fluid
+    f.position[0, 6], f.position[1, 6] = 6.5 * dx, -0.3 * dx  # above the solid at (6.5, -0.5) dx
+    return system
+
+
+@pytest.mark.parametrize("form", ["full", "normal", "approach"])
+def test_a_particle_inside_a_solid_particle_gets_the_full_weight(form):
+    """Inside a solid particle's volume the summed weight is divided out (0.24 here, 0.14 for the
+    particle that crept into spheric-2's box, spheric2_convergence README): a full correction
+    leaves the particle with the solids' velocity, the projected ones take its whole approach
+    along the normal (only the solid below is within one spacing) and keep its slip; the
+    momentum still balances the solids' impulse."""
+    system = lodged_particle(form)
+    system.sort()
+    dt = 1e-4
+    v_pred = system.fluid.velocity.copy()
+    system.correct_velocities()
+    system.solid_force = np.zeros((3, system.solids.count))
+    system._add_correction_forces(v_pred, dt)
+    f = system.fluid
+    k = int(np.flatnonzero(f.ids == 6)[0])
+    m = f.mass
+    gained = (m * (f.velocity - v_pred)).sum(axis=1)
+    impulse = system.solid_force.sum(axis=1) * dt
+    assert np.abs(gained + impulse).max() <= 1e-12 * np.abs(m * v_pred).sum()
+    share = np.asarray(system.correction_share)[k]
+    assert share > 1.0  # the summed weight was below 1 and is divided out
+    expected = [0.1, 0.0, 0.0] if form == "full" else [1.0, 0.0, 0.0]  # v'_f = (1, -0.2)
+    np.testing.assert_allclose(f.velocity[:, k], expected, rtol=0, atol=1e-12)
