@@ -71,12 +71,10 @@ def sliding_layer(form: str) -> FluidSystem:
                        solids_move=True)
 
 
-@pytest.mark.parametrize("form", ["full", "normal", "approach"])
-def test_correction_balances_momentum_and_keeps_the_slip(form):
-    """Sum m_f dv_f = -sum F_s dt to 1e-12; the tangential velocity is kept unless full."""
-    system = sliding_layer(form)
+def correct_once_balanced(system: FluidSystem, dt: float = 1e-4) -> np.ndarray:
+    """One correction pass with the solids' reaction; asserts sum m_f dv_f = -sum F_s dt to 1e-12
+    and returns the fluid's momentum gain (3,)."""
     system.sort()
-    dt = 1e-4
     v_pred = system.fluid.velocity.copy()
     system.correct_velocities()
     system.solid_force = np.zeros((3, system.solids.count))
@@ -84,8 +82,15 @@ def test_correction_balances_momentum_and_keeps_the_slip(form):
     m = system.fluid.mass
     gained = (m * (system.fluid.velocity - v_pred)).sum(axis=1)
     impulse = system.solid_force.sum(axis=1) * dt
-    scale = np.abs(m * v_pred).sum()
-    assert np.abs(gained + impulse).max() <= 1e-12 * scale
+    assert np.abs(gained + impulse).max() <= 1e-12 * np.abs(m * v_pred).sum()
+    return gained
+
+
+@pytest.mark.parametrize("form", ["full", "normal", "approach"])
+def test_correction_balances_momentum_and_keeps_the_slip(form):
+    """Sum m_f dv_f = -sum F_s dt to 1e-12; the tangential velocity is kept unless full."""
+    system = sliding_layer(form)
+    gained = correct_once_balanced(system)
     assert gained[1] > 0  # every form stops part of the sinking
     u_slip = system.fluid.velocity[0].mean()
     if form == "full":
@@ -112,18 +117,9 @@ def test_a_particle_inside_a_solid_particle_gets_the_full_weight(form):
     along the normal (only the solid below is within one spacing) and keep its slip; the
     momentum still balances the solids' impulse."""
     system = lodged_particle(form)
-    system.sort()
-    dt = 1e-4
-    v_pred = system.fluid.velocity.copy()
-    system.correct_velocities()
-    system.solid_force = np.zeros((3, system.solids.count))
-    system._add_correction_forces(v_pred, dt)
+    correct_once_balanced(system)
     f = system.fluid
     k = int(np.flatnonzero(f.ids == 6)[0])
-    m = f.mass
-    gained = (m * (f.velocity - v_pred)).sum(axis=1)
-    impulse = system.solid_force.sum(axis=1) * dt
-    assert np.abs(gained + impulse).max() <= 1e-12 * np.abs(m * v_pred).sum()
     share = np.asarray(system.correction_share)[k]
     assert share > 1.0  # the summed weight was below 1 and is divided out
     expected = [0.1, 0.0, 0.0] if form == "full" else [1.0, 0.0, 0.0]  # v'_f = (1, -0.2)
