@@ -28,10 +28,11 @@ T_END_S = 2.05
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
-    "measured 2026-12-18: the dx = 0.02 m run stops at t = 1.579 s with a fluid particle inside "
-    "the box (the leak check), and its first impact has P2's filtered peak growing with "
-    "refinement, 48.2 / 51.3 / 57.4 kPa at dx = 0.04 / 0.03 / 0.02 m (change ratio 1.97 > 1); "
-    "P1 (0.86), P3 (0.66) and P4 (0.48) pass; box force 774 / 657 / 343 N (README.md)"))
+    "measured 2026-12-18: P2's filtered first-impact peak grows with refinement, 48.2 / 51.3 / "
+    "57.4 kPa at dx = 0.04 / 0.03 / 0.02 m (change ratio 1.97 > 1); P1 (0.86), P3 (0.66) and P4 "
+    "(0.48) pass. The 0.02 m numbers come from the run that stopped at 1.579 s before the "
+    "correction's full weight inside a solid particle; with it, 0.04 and 0.03 m give the same "
+    "pressures to the digit and the 0.02 m run continued from 1.55 s reaches 2.05 s (README.md)"))
 def test_filtered_peaks_converge(tmp_path, record_validation):
     """The filtered P1..P4 peaks differ less between 0.03 and 0.02 m than between 0.04 and 0.03.
 
