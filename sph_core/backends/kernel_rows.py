@@ -428,12 +428,12 @@ def velocity_correction_row(a, grid, f_pos, f_vel, f_tag, s_pos, s_vel, s_volume
     if f_tag[a] != 0:
         return  # a mirror ghost: sph_core.mirror copies its state from its partner
     wsum, dvx, dvy, dvz, rmin = neighbour_sum_within(  # the correction vanishes beyond one spacing
-        (0.0, 0.0, 0.0, 0.0, 1e30), f_pos[0, a], f_pos[1, a], f_pos[2, a], -1, grid, spacing,
+        (0.0, 0.0, 0.0, 0.0, spacing), f_pos[0, a], f_pos[1, a], f_pos[2, a], -1, grid, spacing,
         s_cell_start, s_pos, correction_pair,
         (f_vel[0, a], f_vel[1, a], f_vel[2, a], s_vel, s_volume, h, norm, spacing, mode),
         s_cell_start, s_pos, None, None)
     scale = 1.0
-    if wsum > 1.0 or (rmin <= 0.5 * spacing and wsum > 0.0):
+    if wsum > 1.0 or rmin <= 0.5 * spacing:  # a pair within dx/2 has alpha = 1, so wsum > 0
         scale = 1.0 / wsum
     share[a] = scale
     f_vel[0, a] += scale * dvx
